@@ -1,0 +1,62 @@
+"""The interface every simulation backend implements.
+
+The closed loop (:mod:`biped_dcm.loop`) knows nothing of MuJoCo or of the point
+mass: it measures, asks the controller for a ZMP, clamps it to the support the
+backend reports, and hands it back with the push force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from biped_dcm.support import SupportPolygon
+
+
+@dataclass
+class Measurement:
+    """What the backend measured at the start of a tick.
+
+    Attributes:
+        t: simulation time [s].
+        com: whole-body COM ``(3,)`` [m], world frame.
+        com_vel: its velocity ``(3,)`` [m/s].
+        dcm: measured DCM ``(2,)`` [m], ``com + com_vel / omega`` (horizontal).
+        cop: measured centre of pressure ``(2,)`` [m]; NaN when no foot is loaded.
+    """
+
+    t: float
+    com: np.ndarray
+    com_vel: np.ndarray
+    dcm: np.ndarray
+    cop: np.ndarray
+
+
+class Backend(Protocol):
+    """A world the loop can run the DCM controllers in."""
+
+    name: str
+    dt: float
+
+    def measure(self) -> Measurement:
+        """The state at the current time."""
+
+    def support_polygon(self) -> SupportPolygon:
+        """The polygon the ZMP can be realised in right now."""
+
+    def advance(self, zmp: np.ndarray, push_force: np.ndarray) -> None:
+        """Realise ``zmp`` ``(2,)`` [m] with ``push_force`` ``(2,)`` [N] applied, for one tick."""
+
+    def fall_reason(self) -> str | None:
+        """Why the robot is deemed fallen, or ``None``."""
+
+    def register_channels(self, recorder) -> None:
+        """Ask the recorder for any backend-specific buffers."""
+
+    def record(self, recorder, tick: int) -> None:
+        """Write backend-specific buffers for this tick."""
+
+    def close(self) -> None:
+        """Release resources."""

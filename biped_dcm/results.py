@@ -1,0 +1,186 @@
+"""Metrics, the results JSON of a run, expectations, and JUnit XML.
+
+The JSON fields are a contract with users' CI: add, never rename.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from typing import Any
+
+import numpy as np
+
+from biped_dcm.loop import RunLog
+from biped_dcm.scenario import EXPECT_THRESHOLDS
+
+#: A push counts as recovered once the DCM error is back under this [m].
+RECOVERY_TOLERANCE = 0.010
+
+
+def _vec(v) -> list[float] | None:
+    if v is None:
+        return None
+    v = np.asarray(v, dtype=float)
+    if not np.all(np.isfinite(v)):
+        return None
+    return [float(x) for x in v]
+
+
+def _num(x) -> float | None:
+    return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def summarize(log: RunLog) -> dict[str, Any]:
+    """The results dictionary of a run (see README, "Results JSON")."""
+    sc, plan, n, dt = log.scenario, log.plan, log.ticks, log.dt
+    t = log.time[:n]
+    err_vec = log.dcm_measured[:n] - log.dcm_planned[:n]
+    err = np.hypot(err_vec[:, 0], err_vec[:, 1]) if n else np.zeros(0)
+
+    steps = []
+    for k in range(plan.n_steps):
+        t0, t1 = plan.step_start(k), plan.step_end(k)
+        tick_end = int(round(t1 / dt))
+        measured = log.dcm_measured[tick_end] if tick_end < n else None
+        steps.append(
+            {
+                "index": k,
+                "t_start": t0,
+                "t_end": t1,
+                "zmp_planned": _vec(plan.footsteps[k]),
+                "dcm_end_planned": _vec(plan.dcm_at_step_start[k + 1]),
+                "dcm_end_measured": _vec(measured),
+                "dcm_end_error": _num(np.linalg.norm(measured - plan.dcm_at_step_start[k + 1]))
+                if measured is not None
+                else None,
+            }
+        )
+
+    pushes = []
+    for i, p in enumerate(sc.pushes):
+        i0 = min(int(round(p.start / dt)), n)
+        nxt = [q.start for q in sc.pushes if q.start > p.start]
+        i1 = min(int(round(min(nxt) / dt)) if nxt else n, n)
+        window = err[i0:i1]
+        recovered_at = None
+        i_end = min(int(round(p.end / dt)), i1)
+        if i_end < i1:
+            # First tick after the push's end with the DCM back within tolerance.
+            back = np.nonzero(err[i_end:i1] <= RECOVERY_TOLERANCE)[0]
+            if len(back):
+                recovered_at = float(t[i_end + back[0]])
+        pushes.append(
+            {
+                "index": i,
+                "start": p.start,
+                "duration": p.duration,
+                "force": list(p.force),
+                "body": p.body,
+                "impulse": [p.impulse[0], p.impulse[1]],
+                "impulse_norm": float(np.hypot(*p.impulse)),
+                "dcm_error_peak": _num(window.max()) if len(window) else None,
+                "recovered_at": recovered_at,
+            }
+        )
+
+    metrics: dict[str, Any] = {
+        "dcm_error_max": _num(err.max()) if n else None,
+        "dcm_error_final": _num(err[-1]) if n else None,
+        "dcm_error_rms": _num(np.sqrt(np.mean(err**2))) if n else None,
+        "zmp_saturated_ticks": int(log.saturated[:n].sum()),
+    }
+    ends = [s["dcm_end_error"] for s in steps if s["dcm_end_error"] is not None]
+    metrics["dcm_end_error_max"] = max(ends) if ends else None
+    if sc.pushes and n:
+        i_end = min(int(round(max(p.end for p in sc.pushes) / dt)), n - 1)
+        base = err[i_end]
+        metrics["dcm_error_growth"] = _num(err[-1] / base) if base > 0 else None
+    if n:
+        com_final = log.com_measured[n - 1, :2]
+        metrics["com_error_final"] = _num(np.linalg.norm(com_final - plan.sample(t[-1]).com))
+    if pushes:
+        waits = [
+            None if p["recovered_at"] is None else p["recovered_at"] - (p["start"] + p["duration"])
+            for p in pushes
+        ]
+        metrics["recovery_time_max"] = None if None in waits else max(waits)
+    metrics.update(log.extra)
+
+    sim_time = n * dt
+    return {
+        "scenario": sc.name,
+        "path": sc.path,
+        "backend": log.backend,
+        "controller": log.controller_params,
+        "omega": plan.omega,
+        "passed": None,  # filled by evaluate()
+        "fell": log.fell,
+        "fall_time": log.fall_time,
+        "fall_reason": log.fall_reason,
+        "interrupted": log.interrupted,
+        "sim_time": sim_time,
+        "wall_time": log.wall_time,
+        "realtime_factor": sim_time / log.wall_time if log.wall_time > 0 else None,
+        "steps": steps,
+        "pushes": pushes,
+        "metrics": metrics,
+        "expect": {"outcome": sc.expect.outcome, **sc.expect.thresholds},
+        "failures": [],
+    }
+
+
+def evaluate(result: dict[str, Any], log: RunLog) -> dict[str, Any]:
+    """Check the scenario's expectations; fills ``passed`` and ``failures``."""
+    sc = log.scenario
+    failures = []
+    if log.interrupted:
+        failures.append("run interrupted before its end")
+    expected_fall = sc.expect.outcome == "fall"
+    if log.fell and not expected_fall:
+        failures.append(f"fell at t={log.fall_time:.3f} s ({log.fall_reason}); expected recover")
+    if not log.fell and expected_fall and not log.interrupted:
+        failures.append("did not fall; expected fall")
+    metrics = result["metrics"]
+    for key, bound in sc.expect.thresholds.items():
+        metric = "dcm_error_growth" if key == "dcm_error_growth_min" else key
+        value = metrics.get(metric)
+        if value is None:
+            failures.append(f"{metric} unavailable; expected {EXPECT_THRESHOLDS[key]} {bound:g}")
+        elif key.endswith("_min") and value < bound:
+            failures.append(f"{metric} = {value:.4g} < {bound:g}")
+        elif not key.endswith("_min") and value > bound:
+            failures.append(f"{metric} = {value:.4g} > {bound:g}")
+    result["failures"] = failures
+    result["passed"] = not failures
+    return result
+
+
+def junit_xml(results: list[dict[str, Any]]) -> str:
+    """JUnit XML for ``check``: one testcase per scenario."""
+    suite = ET.Element(
+        "testsuite",
+        name="biped-dcm scenarios",
+        tests=str(len(results)),
+        failures=str(sum(1 for r in results if r.get("passed") is False and not r.get("error"))),
+        errors=str(sum(1 for r in results if r.get("error"))),
+        time=f"{sum(r.get('wall_time') or 0.0 for r in results):.3f}",
+    )
+    for r in results:
+        case = ET.SubElement(
+            suite,
+            "testcase",
+            classname=f"scenarios.{r.get('backend', 'unknown')}",
+            name=r.get("scenario", "?"),
+            time=f"{r.get('wall_time') or 0.0:.3f}",
+        )
+        if r.get("error"):
+            ET.SubElement(case, "error", message=r["error"]).text = r["error"]
+        elif not r.get("passed"):
+            msg = "; ".join(r.get("failures", [])) or "failed"
+            ET.SubElement(case, "failure", message=msg).text = msg
+        props = ET.SubElement(case, "system-out")
+        props.text = ", ".join(
+            f"{k}={v:.6g}" for k, v in (r.get("metrics") or {}).items() if isinstance(v, float)
+        )
+    return ET.tostring(suite, encoding="unicode", xml_declaration=True)

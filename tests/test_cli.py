@@ -1,0 +1,184 @@
+"""The command line as a user runs it: plan, run, check, exit codes, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from biped_dcm.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+GOOD = """
+name = "t"
+backend = "lip"
+[model]
+omega = 4.427
+[plan]
+footsteps = [[0.0, 0.0], [0.25, 0.3], [0.5, 0.0]]
+step_time = 1.0
+[controller]
+kind = "tracking"
+[sim]
+settle = 0.2
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "words"),
+    [
+        ("bogus = 1\n" + GOOD, "bogus", "unknown key"),
+        (GOOD.replace("step_time = 1.0", "step_time = 'one'"), "plan.step_time", "number"),
+        (GOOD.replace("step_time = 1.0", "step_time = -1.0"), "plan.step_time", "> 0"),
+        (
+            GOOD + "\n[[push]]\nstart = -0.5\nduration = 0.1\nforce = [1.0, 0.0]\n",
+            "push[0].start",
+            ">= 0",
+        ),
+        (
+            GOOD.replace("[[0.0, 0.0], [0.25, 0.3], [0.5, 0.0]]", "[[0.0, 0.0]]"),
+            "plan.footsteps",
+            "at least two",
+        ),
+        (
+            GOOD.replace('kind = "tracking"', 'kind = "pid"'),
+            "controller.kind",
+            "open_loop, end_of_step, tracking",
+        ),
+        (GOOD.replace('backend = "lip"', 'backend = "gazebo"'), "backend", "lip, mujoco"),
+        (GOOD.replace("[plan]", "[plan]\nwhat = 3"), "plan.what", "unknown key"),
+        (
+            GOOD.replace("[[0.0, 0.0], [0.25, 0.3]", "[[0.0, 0.0], [0.25]"),
+            "plan.footsteps[1]",
+            "2 numbers",
+        ),
+        (GOOD + "\n[expect]\noutcome = 'win'\n", "expect.outcome", "recover, fall"),
+        (GOOD.replace("[sim]", "[sim]\nsettle = true\n[x]"), "sim.settle", "number"),
+    ],
+)
+def test_bad_scenario_exits_2_naming_file_and_key(tmp_path, capsys, text, key, words):
+    """Each kind of bad input: exit 2, one line naming the file, the key path, what is allowed."""
+    path = _write(tmp_path, text)
+    for argv in (["plan", str(path)], ["run", str(path), "--no-rrd", "--json", "-"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert str(path) in err and f": {key}:" in err and words in err, err
+
+
+def test_toml_syntax_error_exits_2(tmp_path, capsys):
+    """A TOML syntax error names the file and the line, exit 2."""
+    path = _write(tmp_path, GOOD + "\n[plan\n")
+    assert main(["run", str(path), "--no-rrd"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "TOML syntax error" in err and "line" in err
+
+
+def test_unreadable_file_exits_2(tmp_path, capsys):
+    """A missing or unreadable file exits 2 with its name."""
+    missing = tmp_path / "nope.toml"
+    assert main(["plan", str(missing)]) == 2
+    assert str(missing) in capsys.readouterr().err
+    assert main(["check", str(missing)]) == 2
+
+
+def test_unknown_controller_override_exits_2(tmp_path, capsys):
+    """``--controller`` with an unknown name exits 2 and lists the allowed ones."""
+    path = _write(tmp_path, GOOD)
+    assert main(["run", str(path), "--no-rrd", "--controller", "pid"]) == 2
+    err = capsys.readouterr().err
+    assert "--controller" in err and "end_of_step" in err
+
+
+def test_no_traceback_from_console_script(tmp_path):
+    """The installed console script prints no traceback on bad input."""
+    path = _write(tmp_path, GOOD.replace("step_time = 1.0", "step_time = 0"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "biped_dcm.cli", "run", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ},
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "plan.step_time" in proc.stderr
+
+
+def test_plan_json_contract(capsys):
+    """``plan --json`` has the documented fields and the recursion's end condition."""
+    assert main(["plan", str(SCENARIOS / "paper_fig5_open_loop.toml"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["omega"] == pytest.approx(4.427)
+    assert len(d["steps"]) == 6
+    for s in d["steps"]:
+        assert set(s) >= {"index", "t_start", "zmp", "dcm_start", "com_start"}
+    assert d["steps"][0]["com_start"] == [0.0, 0.0]
+    assert d["dcm_end"] == [1.25, 0.3]
+
+
+def test_run_json_contract_and_exit_codes(tmp_path, capsys):
+    """``run`` writes JSON with the contract's fields; exit 0 when expectations hold, 1 when not."""
+    ok = _write(tmp_path, GOOD + "\n[expect]\noutcome = 'recover'\n", "ok.toml")
+    out = tmp_path / "r.json"
+    assert main(["run", str(ok), "--no-rrd", "--json", str(out), "--quiet"]) == 0
+    r = json.loads(out.read_text())
+    for key in (
+        "scenario",
+        "backend",
+        "controller",
+        "omega",
+        "passed",
+        "fell",
+        "fall_time",
+        "sim_time",
+        "wall_time",
+        "realtime_factor",
+        "steps",
+        "metrics",
+    ):
+        assert key in r
+    assert r["controller"]["kind"] == "tracking" and r["controller"]["b"] == 1.1
+    assert r["controller"]["dT"] == pytest.approx(0.0953102 / 4.427, rel=1e-5)
+    for s in r["steps"]:
+        assert set(s) >= {
+            "index",
+            "t_start",
+            "t_end",
+            "zmp_planned",
+            "dcm_end_planned",
+            "dcm_end_measured",
+        }
+    assert set(r["metrics"]) >= {"dcm_error_max", "dcm_error_final", "zmp_saturated_ticks"}
+    bad = _write(tmp_path, GOOD + "\n[expect]\noutcome = 'fall'\n", "bad.toml")
+    assert main(["run", str(bad), "--no-rrd", "--json", str(out), "--quiet"]) == 1
+    assert json.loads(out.read_text())["passed"] is False
+
+
+def test_check_table_and_junit(tmp_path, capsys):
+    """``check`` runs a folder, prints a table, writes JUnit XML, and fails if any fails."""
+    d = tmp_path / "suite"
+    d.mkdir()
+    _write(d, GOOD + "\n[expect]\noutcome = 'recover'\n", "a.toml")
+    _write(d, GOOD + "\n[expect]\noutcome = 'fall'\n", "b.toml")
+    junit = tmp_path / "j.xml"
+    assert main(["check", str(d), "--junit", str(junit), "--jobs", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "PASS" in out and "FAIL" in out and "1/2 scenarios passed" in out
+    import xml.etree.ElementTree as ET
+
+    suite = ET.parse(junit).getroot()
+    assert suite.get("tests") == "2" and suite.get("failures") == "1"
+    (d / "b.toml").unlink()
+    assert main(["check", str(d), "--jobs", "1"]) == 0
