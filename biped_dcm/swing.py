@@ -1,0 +1,153 @@
+"""Swing-foot trajectory: cubic splines between two footprints (SPEC section 8).
+
+Pure numpy/scipy. Between lift-off and touch-down the swing sole follows cubic
+splines (``scipy.interpolate.CubicSpline``, clamped: zero velocity at both ends):
+
+- horizontally, one cubic from the start to the end footprint (x and y together);
+- vertically, through the start height, a mid-swing knot at
+  max(start_z, end_z) + clearance, and the end height.
+
+With equal start and end heights the vertical spline is symmetric and its maximum is
+the mid-swing knot itself; with unequal heights the curve peaks a little above the
+knot, slightly off mid-swing (about 5 mm higher for a 0.1 m height change and 0.05 m
+clearance), and it does not dip below the lower end (checked for height changes up to
+0.3 m). Before ``t_start`` the sole rests at ``start``, after the end at ``end``; the
+acceleration jumps at lift-off and touch-down (a clamped cubic spline fixes the
+velocity, not the acceleration, at its ends).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+
+class SwingSample(NamedTuple):
+    """Swing-sole reference at one instant, world frame.
+
+    Attributes:
+        position: sole position ``(3,)`` [m].
+        velocity: ``(3,)`` [m/s].
+        acceleration: ``(3,)`` [m/s^2].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class SwingTrajectory:
+    """Cubic-spline swing of a sole from ``start`` to ``end``.
+
+    Args:
+        start: sole position at lift-off ``(3,)`` [m].
+        end: sole position at touch-down ``(3,)`` [m].
+        t_start: lift-off time [s].
+        duration: swing duration [s], > 0.
+        clearance: height of the mid-swing knot above the higher of the two ends
+            [m], >= 0.
+
+    Attributes:
+        start, end: ``(3,)`` [m] (read-only copies).
+        t_start: [s]. duration: [s]. t_end: t_start + duration [s].
+        clearance: [m]. apex_height: max(start_z, end_z) + clearance [m], reached at
+            mid-swing.
+        horizontal: the x-y ``CubicSpline`` of local time [s].
+        vertical: the z ``CubicSpline`` of local time [s].
+
+    Raises:
+        ValueError: wrong shapes, non-finite input, ``duration <= 0``, ``clearance < 0``.
+    """
+
+    def __init__(
+        self,
+        start: np.ndarray,
+        end: np.ndarray,
+        t_start: float,
+        duration: float,
+        clearance: float,
+    ) -> None:
+        p0 = _as_position(start, "start")
+        p1 = _as_position(end, "end")
+        t0 = _finite(t_start, "t_start")
+        d = _finite(duration, "duration")
+        if d <= 0.0:
+            raise ValueError(f"swing duration must be > 0 [s], got {d}")
+        h = _finite(clearance, "clearance")
+        if h < 0.0:
+            raise ValueError(f"swing clearance must be >= 0 [m], got {h}")
+        p0.setflags(write=False)
+        p1.setflags(write=False)
+        self.start = p0
+        self.end = p1
+        self.t_start = t0
+        self.duration = d
+        self.t_end = t0 + d
+        self.clearance = h
+        self.apex_height = max(p0[2], p1[2]) + h
+        self.horizontal = CubicSpline([0.0, d], np.stack([p0[:2], p1[:2]]), bc_type="clamped")
+        self.vertical = CubicSpline([0.0, 0.5 * d, d], [p0[2], self.apex_height, p1[2]],
+                                    bc_type="clamped")  # fmt: skip
+        # Piecewise-polynomial coefficients for cheap evaluation at 1 kHz:
+        # horizontal (4, 1, 2) over one interval, vertical (4, 2) over two.
+        self._ch = self.horizontal.c[:, 0, :].copy()
+        self._cv = self.vertical.c.copy()
+        self._half = 0.5 * d
+
+    def sample(self, t: float) -> SwingSample:
+        """Sole position, velocity and acceleration at time ``t`` [s]."""
+        tau = t - self.t_start
+        if tau <= 0.0:
+            return SwingSample(self.start.copy(), np.zeros(3), np.zeros(3))
+        if tau >= self.duration:
+            return SwingSample(self.end.copy(), np.zeros(3), np.zeros(3))
+        a, b, c, e = self._ch  # each (2,): a s^3 + b s^2 + c s + e
+        s = tau
+        if tau < self._half:
+            av, bv, cv, ev = self._cv[:, 0]
+            u = tau
+        else:
+            av, bv, cv, ev = self._cv[:, 1]
+            u = tau - self._half
+        xy = ((a * s + b) * s + c) * s + e
+        vxy = (3.0 * a * s + 2.0 * b) * s + c
+        axy = 6.0 * a * s + 2.0 * b
+        z = ((av * u + bv) * u + cv) * u + ev
+        vz = (3.0 * av * u + 2.0 * bv) * u + cv
+        az = 6.0 * av * u + 2.0 * bv
+        return SwingSample(
+            np.array((xy[0], xy[1], z)),
+            np.array((vxy[0], vxy[1], vz)),
+            np.array((axy[0], axy[1], az)),
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"SwingTrajectory(start={self.start.tolist()}, end={self.end.tolist()}, "
+            f"t_start={self.t_start}, duration={self.duration}, clearance={self.clearance})"
+        )
+
+
+def _as_position(value: object, name: str) -> np.ndarray:
+    try:
+        p = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a (3,) position [m], got {value!r}") from exc
+    if p.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,) [m], got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{name} must be finite, got {p.tolist()}")
+    return p
+
+
+def _finite(value: object, name: str) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {x}")
+    return x
