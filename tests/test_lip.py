@@ -155,3 +155,18 @@ def test_dcm_propagate_stacked():
     assert out.shape == (4, 2)
     for i in range(4):
         np.testing.assert_allclose(out[i], dcm_propagate(xi[i], p, OMEGA, 0.2))
+
+
+def test_math_modules_import_no_simulator_model_or_recorder():
+    """lip, planner, controllers, support and swing import neither mujoco, pinocchio nor rerun."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import biped_dcm.lip, biped_dcm.planner, biped_dcm.controllers\n"
+        "import biped_dcm.support, biped_dcm.swing\n"
+        "bad = [m for m in ('mujoco', 'pinocchio', 'rerun') if m in sys.modules]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
