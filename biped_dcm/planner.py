@@ -191,6 +191,8 @@ class DcmPlan:
         w = _as_scalar(omega, "omega")
         if w <= 0.0:
             raise PlanError(f"omega must be > 0 [1/s], got {w}")
+        if w * T > 700.0:  # e^(wT) would overflow a double
+            raise PlanError(f"omega * step_time = {w * T:g} is too large (e^(wT) overflows)")
         D = _as_scalar(double_support, "double_support")
         if not 0.0 <= D < T:
             raise PlanError(f"double_support must satisfy 0 <= D < step_time = {T} [s], got {D}")

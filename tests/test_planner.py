@@ -411,6 +411,7 @@ def test_defaults_and_custom_end_points():
         ({"omega": 0.0}, "omega"),
         ({"omega": -4.0}, "omega"),
         ({"omega": math.inf}, "omega"),
+        ({"omega": 10.0, "step_time": 80.0}, "too large"),
         ({"double_support": -0.1}, "double_support"),
         ({"double_support": 1.0}, "double_support"),
         ({"double_support": 1.5}, "double_support"),
