@@ -178,16 +178,16 @@
     <accelerometer name="imu_accel" site="imu"/>
     <framequat name="imu_quat" objtype="site" objname="imu"/>
   </sensor>
-  <!-- stand: soles flat at (0, +-0.15, 0), hip-joint line 0.80 m high, trunk upright, whole-body
-       COM over the sole centres (x = y = 0) at 0.585 m; pelvis z lowered by the 0.16 mm static
-       contact penetration so that the robot starts at rest. ctrl = the joint angles. Computed
-       by planar two-link IK plus a root search on the pelvis x (see README.md). -->
+  <!-- stand: soles flat at (0, +-0.15, 0), trunk upright, whole-body COM over the sole
+       centres (x = y = 0) at 0.570 m, hip-joint line 0.772 m high; pelvis z includes the
+       0.16 mm static contact penetration so that the robot starts at rest. ctrl = the joint
+       angles. Computed by planar two-link IK and root searches (see README.md). -->
   <keyframe>
     <key name="stand"
-      qpos="-0.1493200198 0 0.924739 1 0 0 0
-            0 0 -0.7626357678 1.1299802728 -0.3673445050 0
-            0 0 -0.7626357678 1.1299802728 -0.3673445050 0"
-      ctrl="0 0 -0.7626357678 1.1299802728 -0.3673445050 0
-            0 0 -0.7626357678 1.1299802728 -0.3673445050 0"/>
+      qpos="-0.1582311933 0 0.8970722633 1 0 0 0
+            0 0 -0.8338593778 1.2336543360 -0.3997949582 0
+            0 0 -0.8338593778 1.2336543360 -0.3997949582 0"
+      ctrl="0 0 -0.8338593778 1.2336543360 -0.3997949582 0
+            0 0 -0.8338593778 1.2336543360 -0.3997949582 0"/>
   </keyframe>
 </mujoco>

@@ -294,7 +294,7 @@ def test_stand_keyframe_is_pinocchio_reference(robot: RobotModel, mj_scene: mujo
 
 
 def test_stand_keyframe_pose(mj_scene: mujoco.MjModel):
-    """Stand: soles flat at (0, +-0.15, 0), hips 0.80 m high, COM over the sole centres."""
+    """Stand: soles flat at (0, +-0.15, 0), hips ~0.77 m high, COM 0.570 m over the soles."""
     d = stand_data(mj_scene)
     key = mj_scene.key(STAND_KEYFRAME)
     np.testing.assert_array_equal(key.ctrl, key.qpos[7:])
@@ -303,11 +303,12 @@ def test_stand_keyframe_pose(mj_scene: mujoco.MjModel):
         site = d.site(f"{side}_sole")
         np.testing.assert_allclose(site.xpos, [0, sign * 0.15, 0], atol=2e-4)
         np.testing.assert_allclose(site.xmat.reshape(3, 3), np.eye(3), atol=1e-9)
-        assert d.xpos[mj_scene.body(f"{side}_hip_yaw_link").id][2] == pytest.approx(0.80, abs=1e-3)
+        hip = d.xpos[mj_scene.body(f"{side}_hip_yaw_link").id]
+        assert hip[1] == pytest.approx(sign * 0.15) and 0.76 < hip[2] < 0.81
     np.testing.assert_allclose(d.xmat[pelvis_id(mj_scene)].reshape(3, 3), np.eye(3), atol=1e-12)
     com = d.subtree_com[pelvis_id(mj_scene)]
     np.testing.assert_allclose(com[:2], 0, atol=1e-6)
-    assert 0.56 < com[2] < 0.60
+    assert com[2] == pytest.approx(0.570, abs=1e-6)
     assert mj_scene.jnt_range[mj_scene.joint("left_knee").id][0] < key.qpos[10]
 
 
