@@ -88,20 +88,19 @@ class EndOfStep:
     which is eq. (15) exactly.
 
     Staying finite at the end of a step. As t -> (k+1) T, b -> 1 and the gain
-    b/(b-1) ~ 1/(w h) grows without bound. The horizon is therefore floored at
-    ``min_horizon``: within the last ``min_horizon`` of a step the controller becomes a
-    proportional DCM feedback with the constant gain b_min/(b_min-1), b_min =
-    e^(w min_horizon), i.e. a closed-loop DCM-error rate w/(b_min - 1), instead of a
-    deadbeat one. The default 0.02 s gives b_min = e^(4.427 * 0.02) = 1.093 for the
-    paper's w: a gain of the same order as the tracking controller's b = 1.1 (rate
-    47.8 1/s against 44.3 1/s; the two would be equal at ln(1.1)/w = 0.0215 s), so the
-    end-of-step controller never asks for a ZMP much faster than the other one. The
-    price: an error present at the start of the floor is only reduced by
-    e^(-w min_horizon / (b_min - 1)) (0.38 for the defaults) by the end of the step, so
-    of an error present at the start of the step about (1 - 1/b_min) * 0.38 = 3 % is
-    left at its end, and the next step's controller takes over the rest. With
-    ``min_horizon`` no larger than the control period the sampled loop is deadbeat (the
-    formula is exact for a ZMP held constant between ticks).
+    b/(b-1) ~ 1/(w h) grows without bound, amplifying measurement noise without limit.
+    So the gain is only evaluated while the remaining time is at least ``min_horizon``;
+    within the last ``min_horizon`` of a step the controller *holds* the ZMP offset
+    p - p_ref it computed last (at a remaining time h >= min_horizon). That is still
+    deadbeat: eq. (15) computed at h assumes exactly this offset held for the whole of
+    h, so on the LIP the DCM reaches xi_{k+1} exactly at the end of the step, while the
+    largest gain ever used is b_min/(b_min-1), b_min = e^(w min_horizon). The default
+    0.02 s gives b_min = e^(4.427 * 0.02) = 1.093 for the paper's w (gain 11.8, the
+    order of the tracking controller's b = 1.1, gain 11). The price: a disturbance that
+    arrives within the last ``min_horizon`` is only corrected by the next step. If the
+    controller has no offset of this step yet (its first call falls in the last
+    ``min_horizon``), it uses the floored horizon h = min_horizon instead: a
+    proportional DCM feedback of rate w/(b_min - 1).
 
     After ``t_end`` the target is ``dcm_end`` (time to step end is 0, so h =
     ``min_horizon``): p = dcm_end + b_min/(b_min-1) (xi_m - dcm_end).
@@ -120,6 +119,8 @@ class EndOfStep:
         if h <= 0.0:
             raise ValueError(f"end_of_step: min_horizon must be > 0 [s], got {h}")
         self.min_horizon = h
+        self._held_step = -1
+        self._held_offset = np.zeros(2)
 
     def horizon(self, t: float, plan: DcmPlan) -> float:
         """The horizon h = max(time to step end, min_horizon) [s] used at ``t``."""
@@ -127,9 +128,15 @@ class EndOfStep:
 
     def zmp(self, t: float, dcm_measured: np.ndarray, plan: DcmPlan) -> np.ndarray:
         """ZMP command ``(2,)`` [m] (see the class docstring)."""
-        b = math.exp(plan.omega * max(plan.time_to_step_end(t), self.min_horizon))
-        gain = b / (b - 1.0)
-        return plan.zmp(t) + gain * (np.asarray(dcm_measured, dtype=float) - plan.dcm(t))
+        remaining = plan.time_to_step_end(t)
+        step = plan.step_index(t) if t < plan.t_end else -2
+        if remaining < self.min_horizon and step == self._held_step:
+            return plan.zmp(t) + self._held_offset
+        b = math.exp(plan.omega * max(remaining, self.min_horizon))
+        offset = b / (b - 1.0) * (np.asarray(dcm_measured, dtype=float) - plan.dcm(t))
+        if remaining >= self.min_horizon:
+            self._held_step, self._held_offset = step, offset
+        return plan.zmp(t) + offset
 
     def params(self, omega: float | None = None) -> dict:
         """``kind`` and ``min_horizon`` [s]; with ``omega``, also ``b_min`` = e^(w min_horizon)."""

@@ -109,18 +109,26 @@ def test_end_of_step_sampled_loop_reaches_planned_end_of_step_dcm(fixture, k, re
 
 
 @pytest.mark.parametrize("fixture", ["plan", "plan_ds"])
-def test_end_of_step_default_floor_leaves_the_documented_residual(fixture, request):
-    """With the default 0.02 s floor, about 3 % of a step-start DCM error is left at step end."""
+def test_end_of_step_default_floor_holds_offset_and_stays_deadbeat(fixture, request):
+    """With the default 0.02 s floor the held offset still lands the DCM on xi_{k+1}."""
     plan = request.getfixturevalue(fixture)
     ctrl = EndOfStep()
     e0 = np.array([0.03, -0.02])
     k = 1
     xi_end = _simulate_step(ctrl, plan, k, plan.dcm(plan.step_start(k)) + e0)
-    residual = np.linalg.norm(xi_end - plan.dcm_at_step_start[k + 1]) / np.linalg.norm(e0)
+    np.testing.assert_allclose(xi_end, plan.dcm_at_step_start[k + 1], atol=1e-9)
+
+
+def test_end_of_step_gain_is_bounded_by_the_floor(plan):
+    """Inside the last min_horizon a fresh controller uses at most the floored gain."""
+    ctrl = EndOfStep()
     b_min = math.exp(OMEGA * 0.02)
-    predicted = (1 - 1 / b_min) * math.exp(-OMEGA * 0.02 / (b_min - 1))
-    assert residual == pytest.approx(predicted, rel=0.05)
-    assert residual < 0.04
+    for t in (0.99, 0.999, 1.0 - 1e-9):
+        e = np.array([0.01, 0.0])
+        fresh = EndOfStep()
+        p = fresh.zmp(t, plan.dcm(t) + e, plan) - plan.zmp(t)
+        np.testing.assert_allclose(p, b_min / (b_min - 1) * e, rtol=1e-9)
+    assert ctrl.params(OMEGA)["b_min"] == pytest.approx(b_min)
 
 
 def test_end_of_step_continuous_time_is_deadbeat(plan):
