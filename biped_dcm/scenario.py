@@ -106,6 +106,27 @@ class SimSpec:
 
 
 @dataclass(frozen=True)
+class RobotSpec:
+    """Settings of the full robot (``backend = "mujoco"``).
+
+    Attributes:
+        stance_width: lateral distance of the feet when side by side [m].
+        swing_clearance: swing-sole apex above the higher end [m].
+        weight_shift: duration of the initial weight shift onto footprint 0 [s].
+        kp: joint-space stiffness of the whole-body QP's posture task [1/s^2].
+        kd: its damping [1/s].
+        multibody_offset: subtract the CoP shift of the motion's angular momentum.
+    """
+
+    stance_width: float = 0.3
+    swing_clearance: float = 0.05
+    weight_shift: float = 1.0
+    kp: float = 400.0
+    kd: float = 40.0
+    multibody_offset: bool = True
+
+
+@dataclass(frozen=True)
 class ExpectSpec:
     """What the run must show: ``outcome`` and optional metric thresholds."""
 
@@ -127,6 +148,7 @@ class Scenario:
     pushes: tuple[PushSpec, ...]
     sim: SimSpec
     expect: ExpectSpec
+    robot: RobotSpec = field(default_factory=RobotSpec)
     source: str = ""
 
     def with_controller(self, kind: str) -> Scenario:
@@ -331,6 +353,9 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         body = r.raw("body", None)
         if body is not None and not isinstance(body, str):
             raise r.fail("body", f"expected a body name (string), got {body!r}")
+        if body is not None and backend == "lip":
+            raise r.fail("body", "only backend = \"mujoco\" pushes a body; the point mass is "
+                         "pushed at its COM")
         pushes.append(
             PushSpec(
                 start=r.number("start", low=0.0),
@@ -349,6 +374,20 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         fall_dcm_error=s.number("fall_dcm_error", 0.5, low=0.0, strict_low=True),
     )
     s.done()
+
+    r = top.sub("robot")
+    defaults = RobotSpec()
+    robot = RobotSpec(
+        stance_width=r.number("stance_width", defaults.stance_width, low=0.0, strict_low=True),
+        swing_clearance=r.number("swing_clearance", defaults.swing_clearance, low=0.0),
+        weight_shift=r.number("weight_shift", defaults.weight_shift, low=0.0, strict_low=True),
+        kp=r.number("kp", defaults.kp, low=0.0, strict_low=True),
+        kd=r.number("kd", defaults.kd, low=0.0),
+        multibody_offset=r.boolean("multibody_offset", defaults.multibody_offset),
+    )
+    r.done()
+    if backend == "lip" and robot != defaults:
+        raise ScenarioError(path, "robot", "the [robot] table only applies to backend = \"mujoco\"")
 
     e = top.sub("expect")
     outcome = e.string("outcome", "recover", OUTCOMES)
