@@ -1,0 +1,506 @@
+"""Whole-body inverse kinematics with a given COM trajectory (SPEC section 7, eqs. 25, 26, 39).
+
+The paper's generalized-inverse iteration for the 12-DoF biped. Floating base ``o`` = the
+pelvis. Limb 1 is the stance leg, its sole fixed at a world pose; limb 2 is the other leg.
+
+Unknowns and constraints. Only the 12 joint angles are iterated. The base pose is not an
+unknown: at every iterate it follows from the stance leg's forward kinematics,
+``oMo = oM1 (oM1^o)^-1``, so the stance sole is exactly (to rounding) at its pose. Twelve
+equations remain: trunk orientation held at ``base_rotation`` (3), whole-body COM (3),
+swing sole pose (6).
+
+Per-limb quantities (:class:`LimbKinematics`; world orientation, relative to ``o``; columns
+are the limb's six joints from the pelvis to the foot, ``LEG_JOINTS`` order), all taken from
+Pinocchio's analytic Jacobians (``computeJointJacobians``, ``getFrameJacobian`` in
+``LOCAL_WORLD_ALIGNED``, ``jacobianCenterOfMass``) of the model with its base at the
+identity, then rotated by ``R_o``:
+
+- ``J_i`` (6, 6): sole twist ``[v; w]`` of limb i relative to ``o``; with the base twist
+  ``(v_o, w_o)`` (world, at the pelvis origin ``p_o``) the sole moves with
+  ``x_i' = [v_o + w_o x (r_i - p_o); w_o] + J_i q_i'``.
+- ``J_ci`` (3, 6): mass-weighted COM Jacobian of limb i, ``(1/M) sum_b m_b J_cb`` (the
+  limb's columns of the whole-body COM Jacobian), so that
+  ``c' = v_o + w_o x (c - p_o) + J_c1 q1' + J_c2 q2'``.
+- ``X21 = [[I, [r1 - r2]x], [0, I]]`` (eq. 26, ``r_i`` world sole positions), from which
+  ``q2' = J2^-1 (x2' - X21 (x1' - J1 q1'))`` (eq. 25).
+- ``J_t = [(c - r1)]x J_w1 - J_v1 + J_c1 + J_c2 J2^-1 X21 J1``: with ``x1' = 0``,
+  ``c' = J_t q1' + J_c2 J2^-1 x2'``.
+
+Iteration (eq. 39), with ``dc = c_ref - c``, ``dx2 = [p2_ref - r2; log(R2_ref R2^T)]`` and
+``e_o = log(R_o,ref R_o^T)``::
+
+    dc_t = dc - J_c2 J2^-1 dx2
+    dq1  = [J_t ; -J_w1]^-1 [dc_t ; e_o]
+    dq2  = J2^-1 (dx2 + X21 J1 dq1)
+
+The paper writes ``0`` for ``e_o`` (upright trunk, ``w_o = -J_w1 q1' = 0``); keeping the
+residual there makes the update the Newton step of the twelve equations, so a tilted
+initial guess is corrected too and convergence is quadratic. The solver evaluates the
+equations in the pelvis frame (they are rotation-covariant, ``[R v]x = R [v]x R^T``), which
+saves rotating the Jacobians. Both 6 x 6 systems are solved by LU (LAPACK ``gesv``); near a
+singularity (a straight knee) a damped least-squares inverse takes over
+(:func:`damped_solve`). A step is capped (``max_joint_step``), clipped into the joint limits
+(the knee never goes below 0) and halved until the residual norm decreases; if it cannot
+decrease, or ``max_iterations`` are spent, :class:`~biped_dcm.errors.IKError` names the
+target furthest beyond its tolerance.
+
+Double support: either leg may be limb 1; pass the other sole's fixed pose as
+``swing_sole``. The constraint set, hence the solution, is the same either way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+from biped_dcm.errors import IKError
+from biped_dcm.robot.model import LEG_JOINTS, SIDES, RobotModel
+
+__all__ = [
+    "TARGETS",
+    "IKResult",
+    "IKTargets",
+    "LimbKinematics",
+    "WholeBodyIK",
+    "damped_solve",
+    "eq39_step",
+]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_IDENTITY3 = np.eye(3)
+_IDENTITY3.setflags(write=False)
+_OTHER = {"left": "right", "right": "left"}
+#: Names of the four residuals (the ``target`` of an IKError), in residual-vector order.
+TARGETS = ("base_rotation", "com", "swing_sole", "swing_sole_rotation")
+_UNITS = ("rad", "m", "m", "rad")
+
+
+@dataclass(frozen=True)
+class IKTargets:
+    """References for one IK solve, world frame.
+
+    Attributes:
+        stance: ``"left"`` or ``"right"``, the leg whose sole is fixed (limb 1).
+        stance_sole: world pose of the stance sole (fixed on the ground).
+        com: ``(3,)`` whole-body COM reference [m].
+        swing_sole: world pose reference of the other sole (in double support: its
+            fixed pose).
+        base_rotation: ``(3, 3)`` trunk (pelvis) orientation to hold, default upright.
+
+    Raises:
+        ValueError: unknown ``stance``, wrong shapes or non-finite values.
+    """
+
+    stance: str
+    stance_sole: pin.SE3
+    com: np.ndarray
+    swing_sole: pin.SE3
+    base_rotation: np.ndarray = field(default_factory=lambda: _IDENTITY3)
+
+    def __post_init__(self) -> None:
+        if self.stance not in SIDES:
+            raise ValueError(f"stance must be one of {SIDES}, got {self.stance!r}")
+        com = np.asarray(self.com, dtype=float)
+        if com.shape != (3,) or not math.isfinite(com.sum()):
+            raise ValueError(f"com must be a finite (3,) position [m], got {self.com!r}")
+        object.__setattr__(self, "com", com)
+        if self.base_rotation is not _IDENTITY3:
+            rot = np.asarray(self.base_rotation, dtype=float)
+            if rot.shape != (3, 3) or not np.abs(rot @ rot.T - _IDENTITY3).max() < 1e-9:
+                raise ValueError(f"base_rotation must be a (3, 3) rotation, got {rot!r}")
+            object.__setattr__(self, "base_rotation", rot)
+        for name in ("stance_sole", "swing_sole"):
+            pose = getattr(self, name)
+            if not isinstance(pose, pin.SE3) or not math.isfinite(pose.homogeneous.sum()):
+                raise ValueError(f"{name} must be a finite pin.SE3, got {pose!r}")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """A converged IK solution.
+
+    Attributes:
+        q: ``(19,)`` Pinocchio configuration: the base pose that the stance leg's forward
+            kinematics implies (quaternion x y z w), then the joints.
+        iterations: updates applied (0 if the initial guess already met the tolerances).
+        com_error: ``|c - c_ref|`` [m].
+        swing_position_error: ``|r2 - r2_ref|`` [m].
+        swing_rotation_error: ``|log(R2_ref R2^T)|`` [rad].
+        base_rotation_error: ``|log(R_o,ref R_o^T)|`` [rad].
+        history: norm of the 12-vector residual ``[e_o, dc, dx2]`` (mixed rad and m) at
+            the initial guess and after each update: ``iterations + 1`` values, strictly
+            decreasing.
+    """
+
+    q: np.ndarray
+    iterations: int
+    com_error: float
+    swing_position_error: float
+    swing_rotation_error: float
+    base_rotation_error: float
+    history: tuple[float, ...]
+
+
+class LimbKinematics(NamedTuple):
+    """The per-limb quantities of SPEC section 7 at one configuration.
+
+    Expressed in one frame's orientation: the world for :meth:`WholeBodyIK.limb_kinematics`,
+    the pelvis frame inside the solver.
+
+    Attributes:
+        stance: the leg used as limb 1.
+        com: ``(3,)`` whole-body COM c [m].
+        r1, r2: ``(3,)`` sole positions of limbs 1 and 2 [m].
+        J1, J2: ``(6, 6)`` sole Jacobians relative to o, rows ``[v; w]`` [m/rad; 1].
+        Jc1, Jc2: ``(3, 6)`` mass-weighted limb COM Jacobians relative to o [m/rad].
+    """
+
+    stance: str
+    com: np.ndarray
+    r1: np.ndarray
+    r2: np.ndarray
+    J1: np.ndarray
+    J2: np.ndarray
+    Jc1: np.ndarray
+    Jc2: np.ndarray
+
+    @property
+    def X21(self) -> np.ndarray:
+        """``(6, 6)`` eq. (26): ``[[I, [r1 - r2]x], [0, I]]``."""
+        X = np.eye(6)
+        X[:3, 3:] = _skew(self.r1 - self.r2)
+        return X
+
+    def Jt(self, damping: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """``(3, 6)`` ``J_t = [(c - r1)]x J_w1 - J_v1 + J_c1 + J_c2 J2^-1 X21 J1``.
+
+        Args:
+            damping: ``(threshold, max_damping)`` of :func:`damped_solve`; ``(0, 0)``
+                inverts ``J2`` exactly.
+        """
+        return _jt(self, damped_solve(self.J2, self.X21 @ self.J1, *damping))
+
+
+def _jt(k: LimbKinematics, B: np.ndarray) -> np.ndarray:
+    """``J_t`` given ``B = J2^-1 X21 J1``."""
+    return _skew(k.com - k.r1) @ k.J1[3:] - k.J1[:3] + k.Jc1 + k.Jc2 @ B
+
+
+def damped_solve(A: np.ndarray, B: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
+    """Solve ``A X = B`` for a square ``A``, damped near singularity; finite for finite input.
+
+    ``s``, LAPACK ``gecon``'s estimate of ``1 / |A^-1|_1`` from the LU factors, measures
+    the smallest singular value of ``A`` (``1 / |A^-1|_1`` is within a factor sqrt(n) of
+    it). If ``s >= threshold``, the LU
+    solution is returned; otherwise the damped least-squares solution
+    ``A^T (A A^T + l^2 I)^-1 B`` with ``l^2 = max_damping^2 (1 - (s / threshold)^2)``
+    (Levenberg-style: no damping at the threshold, full damping at a singular ``A``).
+
+    Args:
+        A: ``(n, n)``. B: ``(n,)`` or ``(n, k)``.
+        threshold: level of ``s`` below which damping starts (units of ``A``); 0 never
+            damps unless ``A`` is exactly singular.
+        max_damping: ``l`` at a singular ``A`` (units of ``A``).
+    """
+    lu, _, x, info = lapack.dgesv(A, B)
+    if info == 0:
+        s = lapack.dgecon(lu, 1.0, norm="1")[0] if threshold > 0.0 else math.inf
+        if s >= threshold:  # then x is finite: A and B are
+            return x
+        ratio = s / threshold if threshold > 0.0 else 0.0
+    else:
+        ratio = 0.0
+    lam2 = max(max_damping * max_damping * (1.0 - ratio * ratio), 1e-12)
+    return A.T @ np.linalg.solve(A @ A.T + lam2 * np.eye(A.shape[0]), B)
+
+
+def eq39_step(
+    k: LimbKinematics, e: np.ndarray, damping: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """The paper's update (eq. 39): joint changes ``[dq1, dq2]`` (12,) [rad].
+
+    Args:
+        k: the limb quantities, in the same frame as ``e``.
+        e: ``(12,)`` residual ``[e_o, dc, dx2]`` (trunk rotation [rad], COM [m], swing
+            sole position [m] and rotation [rad]).
+        damping: ``(threshold, max_damping)`` of :func:`damped_solve`.
+    """
+    J1, J2 = k.J1, k.J2
+    rhs = np.empty((6, 7))
+    rhs[:, 0] = e[6:12]
+    rhs[:, 1:] = k.X21 @ J1
+    Y = damped_solve(J2, rhs, *damping)  # [J2^-1 dx2, J2^-1 X21 J1]
+    a, B = Y[:, 0], Y[:, 1:]
+    A1 = np.empty((6, 6))
+    A1[:3] = _jt(k, B)
+    A1[3:] = -J1[3:]
+    b1 = np.empty(6)
+    b1[:3] = e[3:6] - k.Jc2 @ a  # dc_t
+    b1[3:] = e[0:3]
+    dq = np.empty(12)
+    dq[:6] = damped_solve(A1, b1, *damping)
+    dq[6:] = a + B @ dq[:6]
+    return dq
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    x, y, z = v.tolist()
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
+
+
+def _leg_slice(robot: RobotModel, side: str, idx: np.ndarray) -> slice:
+    names = list(robot.joint_names)
+    ids = [int(idx[names.index(j)]) for j in LEG_JOINTS[side]]
+    if ids != list(range(ids[0], ids[0] + 6)):
+        raise ValueError(f"the {side} leg's Pinocchio indices are not contiguous: {ids}")
+    return slice(ids[0], ids[0] + 6)
+
+
+class WholeBodyIK:
+    """The paper's COM + swing-sole IK (eq. 39) with the stance sole fixed, trunk upright.
+
+    Holds its own Pinocchio data: one instance per thread. The closed loop calls
+    :meth:`solve` every tick, warm-started from the previous solution.
+
+    Args:
+        robot: the model (:func:`~biped_dcm.robot.model.robot_model`).
+        max_iterations: updates allowed per solve, >= 1.
+        tolerance: COM and swing-sole position tolerance [m], > 0.
+        rotation_tolerance: swing-sole and trunk orientation tolerance [rad], > 0.
+        max_joint_step: largest joint change of one update [rad]; a longer step is
+            scaled down to it.
+        singular_threshold: smallest-singular-value estimate below which the 6 x 6
+            solves are damped (:func:`damped_solve`); 0.01 is reached at a knee of
+            about 0.1 rad.
+        max_damping: the damping at an exactly singular matrix.
+        max_halvings: step halvings tried before the residual is declared stuck.
+
+    Raises:
+        ValueError: a setting out of range.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        max_iterations: int = 20,
+        tolerance: float = 1e-5,
+        rotation_tolerance: float = 1e-5,
+        max_joint_step: float = 0.5,
+        singular_threshold: float = 0.01,
+        max_damping: float = 0.01,
+        max_halvings: int = 8,
+    ) -> None:
+        for name, value in (
+            ("max_iterations", max_iterations),
+            ("tolerance", tolerance),
+            ("rotation_tolerance", rotation_tolerance),
+            ("max_joint_step", max_joint_step),
+        ):
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not (singular_threshold >= 0 and max_damping >= 0 and max_halvings >= 0):
+            raise ValueError("singular_threshold, max_damping and max_halvings must be >= 0")
+        self.robot = robot
+        self.max_iterations = int(max_iterations)
+        self.tolerance = float(tolerance)
+        self.rotation_tolerance = float(rotation_tolerance)
+        self.max_joint_step = float(max_joint_step)
+        self.damping = (float(singular_threshold), float(max_damping))
+        self.max_halvings = int(max_halvings)
+        self._model = model = robot.pin_model
+        self._data = model.createData()
+        self._sq = {s: _leg_slice(robot, s, robot.pin_idx_q) for s in SIDES}
+        self._sv = {s: _leg_slice(robot, s, robot.pin_idx_v) for s in SIDES}
+        # Joint limits and names in limb order [limb 1, limb 2], per stance.
+        self._lower = {
+            s: np.concatenate([model.lowerPositionLimit[self._sq[x]] for x in (s, _OTHER[s])])
+            for s in SIDES
+        }
+        self._upper = {
+            s: np.concatenate([model.upperPositionLimit[self._sq[x]] for x in (s, _OTHER[s])])
+            for s in SIDES
+        }
+        self._names = {s: LEG_JOINTS[s] + LEG_JOINTS[_OTHER[s]] for s in SIDES}
+        self._tol = np.array((rotation_tolerance, tolerance, tolerance, rotation_tolerance))
+        self._tol2 = np.square(self._tol)
+        self._q = pin.neutral(model)  # base at the identity; joints written in place
+
+    # ------------------------------------------------------------------ kinematics
+
+    def _in_base(self, joints: np.ndarray, stance: str):
+        """Forward kinematics and Jacobians with the base at the identity (pelvis frame).
+
+        Args:
+            joints: ``(12,)`` [limb 1, limb 2] joint angles [rad].
+
+        Returns:
+            ``(k, M1, M2)``: :class:`LimbKinematics` in the pelvis frame and the sole
+            placements in the pelvis frame (views into the Pinocchio data).
+        """
+        m, d, fids = self._model, self._data, self.robot.sole_frame_ids
+        swing = _OTHER[stance]
+        s1, s2 = self._sv[stance], self._sv[swing]
+        self._q[self._sq[stance]] = joints[:6]
+        self._q[self._sq[swing]] = joints[6:]
+        pin.computeJointJacobians(m, d, self._q)
+        M1 = pin.updateFramePlacement(m, d, fids[stance])
+        M2 = pin.updateFramePlacement(m, d, fids[swing])
+        Jc = pin.jacobianCenterOfMass(m, d, True)  # a fresh array; d.com[0] is a view
+        k = LimbKinematics(
+            stance=stance,
+            com=d.com[0].copy(),
+            r1=M1.translation.copy(),
+            r2=M2.translation.copy(),
+            J1=pin.getFrameJacobian(m, d, fids[stance], _LWA)[:, s1],
+            J2=pin.getFrameJacobian(m, d, fids[swing], _LWA)[:, s2],
+            Jc1=Jc[:, s1],
+            Jc2=Jc[:, s2],
+        )
+        return k, M1, M2
+
+    def limb_kinematics(self, q: np.ndarray, stance: str) -> LimbKinematics:
+        """The per-limb quantities, world orientation, at a full configuration ``q``.
+
+        Args:
+            q: ``(19,)`` Pinocchio configuration (any base pose).
+            stance: the leg taken as limb 1.
+        """
+        q = np.asarray(q, dtype=float)
+        base = pin.XYZQUATToSE3(q[:7])
+        R, p = base.rotation.copy(), base.translation.copy()
+        joints = np.concatenate((q[self._sq[stance]], q[self._sq[_OTHER[stance]]]))
+        k, _, _ = self._in_base(joints, stance)
+
+        def rot6(J: np.ndarray) -> np.ndarray:
+            return np.vstack((R @ J[:3], R @ J[3:]))
+
+        return LimbKinematics(
+            stance=stance,
+            com=p + R @ k.com,
+            r1=p + R @ k.r1,
+            r2=p + R @ k.r2,
+            J1=rot6(k.J1),
+            J2=rot6(k.J2),
+            Jc1=R @ k.Jc1,
+            Jc2=R @ k.Jc2,
+        )
+
+    # ------------------------------------------------------------------ solver
+
+    def solve(self, targets: IKTargets, q_init: np.ndarray, time: float | None = None) -> IKResult:
+        """Joint angles that put the COM and the swing sole on their references.
+
+        Args:
+            targets: the references.
+            q_init: ``(19,)`` initial guess, normally the previous solution; only its
+                joints are used, clipped into the joint limits.
+            time: simulation time [s], for the error message only.
+
+        Returns:
+            The solution, all four residuals within their tolerances.
+
+        Raises:
+            IKError: the residual stopped decreasing or ``max_iterations`` were spent;
+                ``target`` is the residual furthest beyond its tolerance (``"com"``,
+                ``"swing_sole"``, ``"swing_sole_rotation"`` or ``"base_rotation"``), the
+                detail lists all four and the joints at their limits.
+            ValueError: ``q_init`` is not a finite (19,) vector.
+        """
+        q_init = np.asarray(q_init, dtype=float)
+        if q_init.shape != (self._model.nq,) or not math.isfinite(q_init.sum()):
+            raise ValueError(f"q_init must be a finite ({self._model.nq},) configuration")
+        stance = targets.stance
+        lower, upper = self._lower[stance], self._upper[stance]
+        joints = np.concatenate((q_init[self._sq[stance]], q_init[self._sq[_OTHER[stance]]]))
+        joints = np.minimum(np.maximum(joints, lower), upper)
+        # Target constants for the pelvis-frame residual.
+        ref = (
+            targets.stance_sole.rotation.T,
+            targets.stance_sole.translation,
+            targets.base_rotation,
+            targets.com,
+            targets.swing_sole.translation,
+            targets.swing_sole.rotation,
+        )
+
+        k, e, base = self._evaluate(joints, stance, ref)
+        norm = math.sqrt(e @ e)
+        history = [norm]
+        iterations = 0
+        while True:
+            errors2 = np.square(e).reshape(4, 3).sum(axis=1)
+            if (errors2 < self._tol2).all():
+                return self._result(joints, stance, base, errors2, iterations, history)
+            errors = np.sqrt(errors2)
+            if iterations == self.max_iterations:
+                self._fail(joints, stance, errors, time, iterations, "iteration limit reached")
+            dq = eq39_step(k, e, self.damping)
+            biggest = np.abs(dq).max()
+            if not math.isfinite(biggest):
+                self._fail(joints, stance, errors, time, iterations, "non-finite step")
+            alpha = min(1.0, self.max_joint_step / biggest) if biggest > 0.0 else 1.0
+            for _ in range(self.max_halvings + 1):
+                trial = np.minimum(np.maximum(joints + alpha * dq, lower), upper)
+                k_new, e_new, base_new = self._evaluate(trial, stance, ref)
+                norm_new = math.sqrt(e_new @ e_new)
+                if norm_new < norm:
+                    break
+                alpha *= 0.5
+            else:
+                self._fail(
+                    joints, stance, errors, time, iterations, "the residual stopped decreasing"
+                )
+            joints, k, e, base, norm = trial, k_new, e_new, base_new, norm_new
+            history.append(norm)
+            iterations += 1
+
+    def _evaluate(self, joints: np.ndarray, stance: str, ref: tuple):
+        """Kinematics (pelvis frame), residual ``[e_o, dc, dx2]`` (pelvis frame), base pose."""
+        R1t_T, p1t, Ro_ref, c_ref, p2_ref, R2_ref = ref
+        k, M1, M2 = self._in_base(joints, stance)
+        Ro_T = M1.rotation @ R1t_T  # R_o^T, with R_o = R1_ref (R1^o)^T
+        p_o = p1t - Ro_T.T @ M1.translation
+        e = np.empty(12)
+        # World residuals rotated into the pelvis frame: R^T log(A) = log(R^T A R).
+        e[0:3] = pin.log3(Ro_T @ Ro_ref)
+        e[3:6] = Ro_T @ (c_ref - p_o) - k.com
+        e[6:9] = Ro_T @ (p2_ref - p_o) - k.r2
+        e[9:12] = pin.log3(Ro_T @ R2_ref @ M2.rotation.T)
+        return k, e, (Ro_T, p_o)
+
+    def _result(self, joints, stance, base, errors2, iterations, history) -> IKResult:
+        Ro_T, p_o = base
+        errors = np.sqrt(errors2)
+        q = self._q.copy()
+        q[0:3] = p_o
+        q[3:7] = pin.Quaternion(Ro_T.T).coeffs()
+        q[self._sq[stance]] = joints[:6]
+        q[self._sq[_OTHER[stance]]] = joints[6:]
+        return IKResult(
+            q=q,
+            iterations=iterations,
+            com_error=float(errors[1]),
+            swing_position_error=float(errors[2]),
+            swing_rotation_error=float(errors[3]),
+            base_rotation_error=float(errors[0]),
+            history=tuple(history),
+        )
+
+    def _fail(self, joints, stance, errors, time, iterations, reason: str) -> None:
+        worst = int(np.argmax(errors / self._tol))
+        parts = [f"{n} {v:.3e} {u}" for n, v, u in zip(TARGETS, errors, _UNITS, strict=True)]
+        lower, upper = self._lower[stance], self._upper[stance]
+        at_limit = [
+            f"{n}={v:.3f}"
+            for n, v, lo, hi in zip(self._names[stance], joints, lower, upper, strict=True)
+            if v <= lo + 1e-9 or v >= hi - 1e-9
+        ]
+        detail = f"{reason}; residuals: " + ", ".join(parts)
+        if at_limit:
+            detail += "; joints at their limits: " + ", ".join(at_limit)
+        raise IKError(TARGETS[worst], float(errors[worst]), time, iterations, detail)
