@@ -49,6 +49,9 @@ class SwingTrajectory:
         duration: swing duration [s], > 0.
         clearance: height of the mid-swing knot above the higher of the two ends
             [m], >= 0.
+        horizontal_fraction: the horizontal motion ends after this fraction of the
+            swing, in (0, 1]; with < 1 the sole arrives over its footprint and comes
+            down vertically, so a touch-down a little early still lands on target.
 
     Attributes:
         start, end: ``(3,)`` [m] (read-only copies).
@@ -69,6 +72,7 @@ class SwingTrajectory:
         t_start: float,
         duration: float,
         clearance: float,
+        horizontal_fraction: float = 1.0,
     ) -> None:
         p0 = _as_position(start, "start")
         p1 = _as_position(end, "end")
@@ -88,7 +92,13 @@ class SwingTrajectory:
         self.t_end = t0 + d
         self.clearance = h
         self.apex_height = max(p0[2], p1[2]) + h
-        self.horizontal = CubicSpline([0.0, d], np.stack([p0[:2], p1[:2]]), bc_type="clamped")
+        f = _finite(horizontal_fraction, "horizontal_fraction")
+        if not 0.0 < f <= 1.0:
+            raise ValueError(f"swing horizontal_fraction must be in (0, 1], got {f}")
+        self._h_end = f * d
+        self.horizontal = CubicSpline(
+            [0.0, self._h_end], np.stack([p0[:2], p1[:2]]), bc_type="clamped"
+        )
         self.vertical = CubicSpline([0.0, 0.5 * d, d], [p0[2], self.apex_height, p1[2]],
                                     bc_type="clamped")  # fmt: skip
         # Piecewise-polynomial coefficients for cheap evaluation at 1 kHz:
@@ -106,6 +116,8 @@ class SwingTrajectory:
             return SwingSample(self.end.copy(), np.zeros(3), np.zeros(3))
         a, b, c, e = self._ch  # each (2,): a s^3 + b s^2 + c s + e
         s = tau
+        if s >= self._h_end:  # horizontal motion done: hold (velocity 0, acceleration 0)
+            a, b, c, e = 0.0 * a, 0.0 * b, 0.0 * c, self.end[:2]
         if tau < self._half:
             av, bv, cv, ev = self._cv[:, 0]
             u = tau

@@ -31,12 +31,13 @@ import numpy as np
 import pinocchio as pin
 
 from biped_dcm.backends.base import Measurement
+from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
 from biped_dcm.errors import BipedDCMError
 from biped_dcm.gait import GaitSchedule, StepContacts, gait_schedule, other
 from biped_dcm.planner import DcmPlan
 from biped_dcm.robot.ik import IKTargets, WholeBodyIK
 from biped_dcm.robot.model import SIDES, load_mujoco, robot_model
-from biped_dcm.robot.wbc import WbcGains, WholeBodyController
+from biped_dcm.robot.wbc import SwingTask, WbcGains, WholeBodyController
 from biped_dcm.scenario import Scenario
 from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
 from biped_dcm.swing import SwingTrajectory
@@ -46,6 +47,7 @@ PELVIS_MIN_HEIGHT = 0.55  # [m]; standing: 0.90
 TRUNK_MAX_TILT = 0.6  # [rad]
 TOUCHDOWN_FORCE = 30.0  # [N] vertical force that counts as touch-down
 LOW_BODY_HEIGHT = 0.05  # [m] a knee or hip lower than this is on the floor
+DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 
 
 class MujocoBackend:
@@ -84,8 +86,9 @@ class MujocoBackend:
 
         self.gait: GaitSchedule = gait_schedule(plan, rs.stance_width)
         self.ik = WholeBodyIK(self.robot)
-        self.wbc = WholeBodyController(self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd),
-                                       lip_exact=rs.multibody_offset)
+        self.wbc = WholeBodyController(
+            self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset
+        )
         self.t = 0.0
         self.tick = 0
         self._cop = np.full(2, np.nan)
@@ -106,6 +109,7 @@ class MujocoBackend:
         self._ik_residual_max = 0.0
         self._ik_iter_max = 0
         self._touchdown_errors: list[float] = []
+        self.touchdowns: list[tuple] = []
         self._timing = {"ik": 0.0, "wbc": 0.0, "mujoco": 0.0, "measure": 0.0}
         self._touched_step = -1
         self._stance_changed = False
@@ -167,8 +171,9 @@ class MujocoBackend:
     # ------------------------------------------------------------------ helpers
     def _sole_pose(self, side: str) -> pin.SE3:
         sid = self.sole_site[side]
-        return pin.SE3(self.data.site_xmat[sid].reshape(3, 3).copy(),
-                       self.data.site_xpos[sid].copy())
+        return pin.SE3(
+            self.data.site_xmat[sid].reshape(3, 3).copy(), self.data.site_xpos[sid].copy()
+        )
 
     def _measure_dcm(self) -> np.ndarray:
         d = self.data
@@ -180,8 +185,11 @@ class MujocoBackend:
         for side in stance:
             pose = self._landed[side]
             yaw = math.atan2(pose.rotation[1, 0], pose.rotation[0, 0])
-            pts.append(sole_corners(pose.translation[:2], yaw, 2 * self.sole_half[0],
-                                    2 * self.sole_half[1]))
+            pts.append(
+                sole_corners(
+                    pose.translation[:2], yaw, 2 * self.sole_half[0], 2 * self.sole_half[1]
+                )
+            )
         return SupportPolygon(convex_polygon(np.vstack(pts)) if len(pts) > 1 else pts[0])
 
     def _phase(self, t: float) -> tuple[StepContacts | None, tuple[str, ...]]:
@@ -213,8 +221,9 @@ class MujocoBackend:
         self._stance_changed = self._stance_now != stance_before
         self._update_contacts(self._step_now, self._stance_now, self.t)
         self._timing["measure"] += time.perf_counter() - t0
-        return Measurement(t=self.t, com=com, com_vel=vel, dcm=com[:2] + vel[:2] / self.omega,
-                           cop=self._cop.copy())
+        return Measurement(
+            t=self.t, com=com, com_vel=vel, dcm=com[:2] + vel[:2] / self.omega, cop=self._cop.copy()
+        )
 
     def support_polygon(self) -> SupportPolygon:
         step, stance = self._step_now, self._stance_now
@@ -242,22 +251,25 @@ class MujocoBackend:
         # --- targets and IK
         t0 = time.perf_counter()
         com_target = np.array([com_now[0], com_now[1], self.com_height])
+        swing_task = None
         if step is not None and step.swing not in stance:
             limb1 = step.support
-            swing_pose = self._swing_target(step, t)
+            swing_pose, swing_task = self._swing_target(step, t)
         elif step is not None:
             limb1 = step.support
             swing_pose = self._landed[step.swing]
         else:
             limb1 = self.gait.steps[-1].support if self.gait.steps else "left"
             swing_pose = self._landed[other(limb1)]
-        targets = IKTargets(stance=limb1, stance_sole=self._landed[limb1], com=com_target,
-                            swing_sole=swing_pose)
+        targets = IKTargets(
+            stance=limb1, stance_sole=self._landed[limb1], com=com_target, swing_sole=swing_pose
+        )
         res = self.ik.solve(targets, self._q_ref, time=t if t >= 0 else None)
         q_ref = res.q
         if t >= 0:
-            self._ik_residual_max = max(self._ik_residual_max, res.com_error,
-                                        res.swing_position_error)
+            self._ik_residual_max = max(
+                self._ik_residual_max, res.com_error, res.swing_position_error
+            )
             self._ik_iter_max = max(self._ik_iter_max, res.iterations)
         if self._stance_changed and stance is self._stance_now:
             # A contact switch moves the IK's reference frames by millimetres: hold the
@@ -270,7 +282,7 @@ class MujocoBackend:
         t1 = time.perf_counter()
 
         # --- joint level: whole-body QP with the CoP equality
-        sol = self.wbc.solve(q, v, q_ref, v_ref, np.zeros_like(v), stance, zmp)
+        sol = self.wbc.solve(q, v, q_ref, v_ref, np.zeros_like(v), stance, zmp, swing_task)
         d.ctrl[:] = sol.tau
         t2 = time.perf_counter()
 
@@ -293,16 +305,22 @@ class MujocoBackend:
             self._timing["wbc"] += t2 - t1
             self._timing["mujoco"] += t3 - t2
 
-    def _swing_target(self, step: StepContacts, t: float) -> pin.SE3:
+    def _swing_target(self, step: StepContacts, t: float) -> tuple[pin.SE3, SwingTask]:
         if self._swing_step != step.index:
             start = self._landed[step.swing].translation.copy()
             end = np.array([step.swing_to[0], step.swing_to[1], 0.0])
-            self._swing = SwingTrajectory(start, end, step.t_liftoff,
-                                          step.t_touchdown - step.t_liftoff,
-                                          self.scenario.robot.swing_clearance)
+            self._swing = SwingTrajectory(
+                start,
+                end,
+                step.t_liftoff,
+                step.t_touchdown - step.t_liftoff,
+                self.scenario.robot.swing_clearance,
+                horizontal_fraction=0.85,
+            )
             self._swing_step = step.index
-        pos = self._swing.sample(t).position
-        return pin.SE3(np.eye(3), pos)
+        sample = self._swing.sample(t)
+        task = SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration)
+        return pin.SE3(np.eye(3), sample.position), task
 
     def _update_contacts(self, step, stance, t) -> None:
         """Record where a foot lands (its pose becomes the stance reference)."""
@@ -316,6 +334,7 @@ class MujocoBackend:
                     self._touchdown_errors.append(
                         float(np.linalg.norm(pose.translation[:2] - planned))
                     )
+                    self.touchdowns.append((t, side, step.index, pose.translation.copy(), planned))
             self._in_contact[side] = now
 
     def _apply_push(self, force_xy: np.ndarray, t: float) -> None:
@@ -366,6 +385,15 @@ class MujocoBackend:
         return None
 
     def register_channels(self, recorder) -> None:
+        recorder.log_robot(robot_geometry(self.model))
+        self._sampler = BodyPoseSampler(self.model)
+        self._ch_poses = recorder.channel(
+            "world/robot",
+            self._sampler.dim,
+            "transforms",
+            names=self._sampler.body_names,
+            every=DRAW_EVERY,
+        )
         names = list(self.robot.joint_names)
         self._ch_q = recorder.channel("plots/joints/angle", 12, names=names)
         self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
@@ -374,6 +402,8 @@ class MujocoBackend:
 
     def record(self, recorder, tick: int) -> None:
         d = self.data
+        if tick % DRAW_EVERY == 0:
+            self._sampler.sample(d, self._ch_poses[tick])
         self._ch_q[tick] = d.qpos[self.robot.mj_qpos_adr]
         self._ch_tau[tick] = d.ctrl
         self._ch_fz[tick] = self._foot_fz
@@ -384,7 +414,8 @@ class MujocoBackend:
         return {
             "zmp_cop_rms": math.sqrt(self._ss_sq_err / self._ss_ticks) if self._ss_ticks else None,
             "lip_zmp_cop_rms": math.sqrt(self._ss_sq_lip / self._ss_ticks)
-            if self._ss_ticks else None,
+            if self._ss_ticks
+            else None,
             "touchdown_error_max": max(self._touchdown_errors) if self._touchdown_errors else None,
             "ik_residual_max": self._ik_residual_max,
             "ik_iterations_max": self._ik_iter_max,
