@@ -93,8 +93,9 @@ def gait_schedule(plan: DcmPlan, stance_width: float) -> GaitSchedule:
             target = fp[k] + np.array([0.0, side_sign * stance_width])
         t0, t1 = plan.step_start(k), plan.step_end(k)
         lift = t0 + (plan.double_support if k >= 1 else 0.0)
-        steps.append(StepContacts(k, support, swing, fp[k].copy(), feet[swing].copy(),
-                                  target, t0, lift, t1))
+        steps.append(
+            StepContacts(k, support, swing, fp[k].copy(), feet[swing].copy(), target, t0, lift, t1)
+        )
         feet[swing] = target
         support = swing
     return GaitSchedule(tuple(steps), initial, {k: v.copy() for k, v in feet.items()})

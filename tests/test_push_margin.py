@@ -1,0 +1,51 @@
+"""The recovering controllers keep a margin on the full robot.
+
+Issue acceptance: they also recover from pushes 25 % larger than the scenario's, at
+other moments of single support. Each push scenario's force is scaled by 1.25 and
+applied early (0.25 s) and late (0.65 s) into the 0.8 s single support of the second
+step instead of at its middle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = [
+    (f"push_{d}_{k}", moment)
+    for d in ("forward", "backward", "lateral_out", "lateral_in")
+    for k in ("end_of_step", "tracking")
+    for moment in (1.45, 1.85)
+]
+
+
+def _run(name: str, start: float) -> tuple[bool, float | None, str | None, float]:
+    from biped_dcm.loop import n_ticks_for, run_scenario
+    from biped_dcm.recording import NullRecorder
+    from biped_dcm.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    (p,) = sc.pushes
+    bigger = dataclasses.replace(p, start=start, force=(1.25 * p.force[0], 1.25 * p.force[1]))
+    sc = dataclasses.replace(sc, pushes=(bigger,))
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
+    return log.fell, log.fall_time, log.fall_reason, bigger.impulse
+
+
+@pytest.fixture(scope="module")
+def margin_runs() -> dict:
+    """All margin runs, two at a time."""
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        futures = {case: pool.submit(_run, *case) for case in CASES}
+        return {case: f.result() for case, f in futures.items()}
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{n}@{t}" for n, t in CASES])
+def test_recovers_from_a_25_percent_larger_push_elsewhere_in_single_support(margin_runs, case):
+    """A 25 % larger push, early or late in single support, is still recovered."""
+    fell, fall_time, reason, impulse = margin_runs[case]
+    assert not fell, f"{case}: {impulse} N s fell at {fall_time} s: {reason}"
