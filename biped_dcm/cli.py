@@ -327,7 +327,11 @@ def cmd_check(args) -> int:
             _check_progress(i + 1, len(paths), results[path], tty)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_check_worker, p, args.out): p for p in paths}
+            # Longest first (robot before point mass) so no worker idles at the end.
+            futures = {
+                pool.submit(_check_worker, p, args.out): p
+                for p in sorted(paths, key=_expected_cost, reverse=True)
+            }
             for i, fut in enumerate(as_completed(futures)):
                 results[futures[fut]] = fut.result()
                 _check_progress(i + 1, len(paths), results[futures[fut]], tty)
@@ -339,6 +343,18 @@ def cmd_check(args) -> int:
         Path(args.junit).parent.mkdir(parents=True, exist_ok=True)
         Path(args.junit).write_text(junit_xml(ordered) + "\n")
     return EXIT_OK if all(r.get("passed") for r in ordered) else EXIT_FAILED
+
+
+def _expected_cost(path: str) -> float:
+    """Rough run cost of a scenario file for scheduling (robot >> point mass)."""
+    from biped_dcm.scenario import load_scenario
+
+    try:
+        sc = load_scenario(path)
+    except BipedDCMError:
+        return 0.0
+    sim_time = len(sc.plan.footsteps) * sc.plan.step_time + sc.sim.settle
+    return sim_time * (100.0 if sc.backend == "mujoco" else 1.0)
 
 
 def _check_progress(done: int, total: int, r: dict[str, Any], tty: bool) -> None:
