@@ -1,0 +1,367 @@
+"""The whole-body QP (biped_dcm.robot.wbc), checked independently of its own matrices.
+
+- the CoP, friction and unilaterality are recomputed from the returned corner forces and
+  corner positions from Pinocchio's sole frames;
+- Newton-Euler is checked with Pinocchio's RNEA on the solved acceleration and forces;
+- the torques are replayed in MuJoCo (actuators turned into motors, as the backend does):
+  without contacts but with the QP's forces applied as external forces MuJoCo must
+  reproduce the QP's acceleration exactly; with MuJoCo's own soft contacts the feet's
+  CoP must reach the command once the contacts have settled;
+- the multibody CoP offset is checked against Pinocchio's centroidal momentum rate.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from biped_dcm.robot.model import SIDES, RobotModel
+from biped_dcm.robot.wbc import SwingTask, WholeBodyController
+
+G = 9.81  # [m/s^2] Pinocchio's and MuJoCo's default gravity
+BOTH = ("left", "right")
+ZERO = np.zeros(18)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+@pytest.fixture(scope="module")
+def sole_half(mj_scene) -> tuple[float, float]:
+    """(half length, half width) of the sole collision box in the MJCF [m]."""
+    hx, hy, _ = mj_scene.geom("left_sole_box").size
+    np.testing.assert_array_equal(mj_scene.geom("right_sole_box").size, [hx, hy, _])
+    return float(hx), float(hy)
+
+
+@pytest.fixture(scope="module")
+def motors(mj_scene) -> mujoco.MjModel:
+    """A copy of the scene whose actuators are torque motors (ctrl = torque [N m], clamped to
+    the MJCF force range), the same conversion MujocoBackend makes."""
+    m = copy.deepcopy(mj_scene)
+    m.actuator_gainprm[:] = 0.0
+    m.actuator_gainprm[:, 0] = 1.0
+    m.actuator_biasprm[:] = 0.0
+    m.actuator_ctrllimited[:] = 1
+    m.actuator_ctrlrange[:] = m.actuator_forcerange
+    return m
+
+
+def corners_in_world(robot: RobotModel, q: np.ndarray, stance, wbc) -> np.ndarray:
+    """World positions (4 k, 3) of the stance soles' corners, from Pinocchio's sole frames,
+    in the order of ``WbcSolution.forces`` (stance order, then ``wbc.corners_in_sole``)."""
+    pts = []
+    for side in stance:
+        pose = robot.sole_pose(q, side)
+        pts.extend(pose.translation + pose.rotation @ c for c in wbc.corners_in_sole)
+    return np.array(pts)
+
+
+def cop_of(forces: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """CoP (2,) [m] of vertical corner forces."""
+    fz = forces[:, 2]
+    return fz @ corners[:, :2] / fz.sum()
+
+
+def rnea_with_forces(robot, q, v, dv, forces, corners, stance) -> np.ndarray:
+    """Pinocchio RNEA (18,) with the corner forces acting on the feet's joints."""
+    model = robot.pin_model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    fext = pin.StdVec_Force()
+    for _ in range(model.njoints):
+        fext.append(pin.Force.Zero())
+    for k, side in enumerate(stance):
+        joint = model.frames[robot.sole_frame_ids[side]].parentJoint
+        for c in range(4):
+            p, f = corners[4 * k + c], forces[4 * k + c]
+            # world force at p -> wrench about the world origin -> joint frame
+            fext[joint] += data.oMi[joint].actInv(pin.Force(f, np.cross(p, f)))
+    return pin.rnea(model, data, q, v, dv, fext)
+
+
+def qacc_mj(robot: RobotModel, q: np.ndarray, v: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """Pinocchio's dv as MuJoCo's qacc (18,).
+
+    Pinocchio's free-flyer dv[0:3] is the derivative of the PELVIS-frame linear velocity;
+    MuJoCo's qacc[0:3] that of the WORLD-frame one: R (dv_lin + omega x v_lin).
+    """
+    a = robot.v_pin_to_mj(dv, q)
+    rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    a[0:3] = rotation @ (dv[0:3] + np.cross(v[3:6], v[0:3]))
+    return a
+
+
+def stand_cops(robot, sole_half, n: int, seed: int, margin: float = 0.005) -> np.ndarray:
+    """n random points (n, 2) [m] inside the stand keyframe's support polygon, ``margin`` from
+    its edges (the two soles side by side: their hull is the bounding rectangle)."""
+    q = robot.q_stand
+    pts = []
+    for side in SIDES:
+        pose = robot.sole_pose(q, side)
+        hx, hy = sole_half
+        pts.append(pose.translation[:2] + np.array([[hx, hy], [-hx, -hy]]))
+    pts = np.vstack(pts)
+    lo, hi = pts.min(axis=0) + margin, pts.max(axis=0) - margin
+    # the soles are level and aligned in x: the hull is the bounding rectangle
+    for side in SIDES:
+        np.testing.assert_allclose(robot.sole_pose(q, side).rotation, np.eye(3), atol=1e-9)
+    return np.random.default_rng(seed).uniform(lo, hi, size=(n, 2))
+
+
+def moving_state(robot: RobotModel, seed: int):
+    """A single-support state on the left foot: the stand pose with random joint velocities,
+    a nearby joint setpoint and a swing-sole reference above the right sole."""
+    rng = np.random.default_rng(seed)
+    model = robot.pin_model
+    q = robot.q_stand.copy()
+    v = np.zeros(18)
+    v[6:] = rng.normal(0.0, 0.1, 12)
+    q_ref = pin.integrate(model, q, np.concatenate([np.zeros(6), rng.normal(0.0, 0.005, 12)]))
+    right = robot.sole_pose(q, "right").translation
+    swing = SwingTask(
+        "right", right + [0.0, 0.0, 0.02], rng.normal(0.0, 0.1, 3), rng.normal(0.0, 1.0, 3)
+    )
+    cop = robot.sole_pose(q, "left").translation[:2] + rng.uniform(-0.02, 0.02, 2)
+    return q, v, q_ref, swing, cop
+
+
+# --------------------------------------------------------------------------- stand keyframe
+
+
+def test_stand_cop_equals_the_command(robot, sole_half):
+    """On the stand keyframe, for random CoPs inside the support polygon, the solved corner
+    forces' CoP (recomputed from Pinocchio's sole corners) equals the command to 1e-6 m."""
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    q = robot.q_stand
+    corners = corners_in_world(robot, q, BOTH, wbc)
+    for cop in stand_cops(robot, sole_half, 20, seed=1):
+        sol = wbc.solve(q, ZERO, q, ZERO, ZERO, BOTH, cop)
+        np.testing.assert_allclose(cop_of(sol.forces, corners), cop, atol=1e-6)
+        np.testing.assert_allclose(sol.cop, cop, atol=1e-6)
+
+
+def test_stand_forces_are_unilateral_and_inside_the_friction_pyramid(robot, sole_half):
+    """Every corner force has f_z >= 0 and |f_x|, |f_y| <= mu / sqrt(2) f_z (mu = the gains'
+    friction, below MuJoCo's 1.0), to the solver's 1e-3 N, and the feet carry the weight."""
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    mu = wbc.gains.friction
+    assert mu <= 1.0
+    q = robot.q_stand
+    for cop in stand_cops(robot, sole_half, 20, seed=2):
+        f = wbc.solve(q, ZERO, q, ZERO, ZERO, BOTH, cop).forces
+        assert f.shape == (8, 3)
+        assert np.all(f[:, 2] >= -1e-3)
+        assert np.all(np.abs(f[:, :2]) <= mu / np.sqrt(2.0) * f[:, 2:3] + 1e-3)
+        # at rest the vertical forces are close to the weight (the COM barely accelerates)
+        assert f[:, 2].sum() == pytest.approx(robot.total_mass * G, rel=0.05)
+
+
+def test_stand_newton_euler_holds_by_rnea(robot, sole_half):
+    """Pinocchio's RNEA on the solved dv with the corner forces on the feet needs no base
+    wrench (1e-5 N, N m) and exactly the returned joint torques."""
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    q = robot.q_stand
+    corners = corners_in_world(robot, q, BOTH, wbc)
+    for cop in stand_cops(robot, sole_half, 10, seed=3):
+        sol = wbc.solve(q, ZERO, q, ZERO, ZERO, BOTH, cop)
+        tau = rnea_with_forces(robot, q, ZERO, sol.dv, sol.forces, corners, BOTH)
+        np.testing.assert_allclose(tau[:6], 0.0, atol=1e-5)
+        np.testing.assert_allclose(sol.tau, tau[robot.pin_idx_v], atol=1e-8)
+
+
+def test_stand_torques_and_forces_reproduce_dv_in_mujoco(robot, sole_half, motors):
+    """MuJoCo with contacts off, the QP's torques as motor commands and its corner forces as
+    xfrc_applied on the feet, computes the QP's acceleration (1e-5 of its size)."""
+    m = copy.deepcopy(motors)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    q = robot.q_stand
+    corners = corners_in_world(robot, q, BOTH, wbc)
+    for cop in stand_cops(robot, sole_half, 10, seed=4):
+        sol = wbc.solve(q, ZERO, q, ZERO, ZERO, BOTH, cop)
+        d = replay_without_contacts(m, robot, q, ZERO, sol, corners, BOTH)
+        expected = qacc_mj(robot, q, ZERO, sol.dv)
+        np.testing.assert_allclose(d.qacc, expected, atol=1e-5 * np.abs(expected).max())
+
+
+def replay_without_contacts(m, robot, q, v, sol, corners, stance) -> mujoco.MjData:
+    """mj_forward at (q, v) with ctrl = the QP torques and the corner forces on the feet."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.q_pin_to_mj(q)
+    d.qvel[:] = robot.v_pin_to_mj(v, q)
+    assert np.all(np.abs(sol.tau) < m.actuator_forcerange[:, 1]), "torques would saturate"
+    d.ctrl[:] = sol.tau
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    for k, side in enumerate(stance):
+        body = m.body(f"{side}_foot").id
+        for c in range(4):
+            p, f = corners[4 * k + c], sol.forces[4 * k + c]
+            d.xfrc_applied[body, :3] += f
+            d.xfrc_applied[body, 3:] += np.cross(p - d.xipos[body], f)
+    mujoco.mj_forward(m, d)
+    return d
+
+
+def mujoco_cop(m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, float]:
+    """CoP (2,) [m] and total vertical force [N] of MuJoCo's contacts of the last step."""
+    f6 = np.zeros(6)
+    num, fz = np.zeros(2), 0.0
+    for i in range(d.ncon):
+        c = d.contact[i]
+        mujoco.mj_contactForce(m, d, i, f6)
+        f_world = c.frame.reshape(3, 3).T @ f6[:3]  # frame rows: normal, tangent, tangent
+        num += f_world[2] * c.pos[:2]
+        fz += f_world[2]
+    return num / fz, fz
+
+
+def test_stand_mujoco_contacts_realise_the_commanded_cop(robot, sole_half, motors):
+    """The QP in closed loop with MuJoCo's soft contacts (a torque update every 1 ms step, the
+    command held): from 30 ms on, the contact forces' CoP is within 2 mm of the command and
+    their vertical sum within 1 % of the QP's.
+
+    Why not one step: MuJoCo's contact forces follow the penetration and its rate
+    (solref: 5 ms time constant, critically damped), so from the keyframe's even pressure
+    the CoP needs a few time constants to move to an off-centre command (it lands up to
+    ~15 mm short after one step near the polygon's edge). After 6 time constants the
+    transient is below (1 + 6) e^-6 = 2 % of that; 2 mm leaves room for the feet's slow
+    rocking on the soft contact, and is still ~7x tighter than the first-step error.
+    """
+    wbc_cops = stand_cops(robot, sole_half, 6, seed=5, margin=0.01)
+    for cop in wbc_cops:
+        wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+        d = mujoco.MjData(motors)
+        mujoco.mj_resetDataKeyframe(motors, d, motors.key("stand").id)
+        q_ref = robot.qpos_mj_to_pin(d.qpos)
+        errors, first = [], None
+        for tick in range(50):
+            q = robot.qpos_mj_to_pin(d.qpos)
+            v = robot.qvel_mj_to_pin(d.qvel, d.qpos)
+            sol = wbc.solve(q, v, q_ref, ZERO, ZERO, BOTH, cop)
+            d.ctrl[:] = sol.tau
+            mujoco.mj_step(motors, d)
+            p, fz = mujoco_cop(motors, d)
+            if tick == 0:
+                first = np.linalg.norm(p - cop)
+            if tick >= 30:
+                errors.append(np.linalg.norm(p - cop))
+                assert fz == pytest.approx(sol.forces[:, 2].sum(), rel=0.01)
+        assert max(errors) < 2e-3, (cop, max(errors), first)
+
+
+# --------------------------------------------------------------------------- moving states
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_single_support_newton_euler_friction_and_cop(robot, sole_half, seed):
+    """Single support with joint velocities and a swing task: CoP = command, the friction
+    pyramid and f_z >= 0 hold, RNEA needs no base wrench and gives the returned torques
+    plus the joint damping MuJoCo will apply."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    corners = corners_in_world(robot, q, ("left",), wbc)
+    np.testing.assert_allclose(cop_of(sol.forces, corners), cop, atol=1e-6)
+    f = sol.forces
+    assert np.all(f[:, 2] >= -1e-3)
+    assert np.all(np.abs(f[:, :2]) <= wbc.gains.friction / np.sqrt(2.0) * f[:, 2:3] + 1e-3)
+    tau = rnea_with_forces(robot, q, v, sol.dv, f, corners, ("left",))
+    np.testing.assert_allclose(tau[:6], 0.0, atol=1e-5)
+    damping = np.asarray(robot.pin_model.damping)[robot.pin_idx_v]
+    expected = tau[robot.pin_idx_v] + damping * v[robot.pin_idx_v]
+    np.testing.assert_allclose(sol.tau, expected, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_single_support_torques_reproduce_dv_in_mujoco(robot, sole_half, motors, seed):
+    """Moving, in single support: MuJoCo (contacts off, the QP's foot forces applied) turns
+    the QP's torques into the QP's acceleration, joint damping and armature included."""
+    m = copy.deepcopy(motors)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    corners = corners_in_world(robot, q, ("left",), wbc)
+    d = replay_without_contacts(m, robot, q, v, sol, corners, ("left",))
+    expected = qacc_mj(robot, q, v, sol.dv)
+    np.testing.assert_allclose(d.qacc, expected, atol=1e-5 * np.abs(expected).max())
+
+
+def centroidal(robot: RobotModel, q, v, dv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """COM (3,), COM acceleration (3,) and dL/dt about the COM (3,), from Pinocchio."""
+    model = robot.pin_model
+    data = model.createData()
+    pin.computeCentroidalMomentumTimeVariation(model, data, q, v, dv)
+    ldot = data.dhg.angular.copy()
+    pin.centerOfMass(model, data, q, v, dv)
+    return data.com[0].copy(), data.acom[0].copy(), ldot
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_solved_cop_is_the_multibody_zmp_of_the_solved_motion(robot, sole_half, seed):
+    """SPEC section 9: the forces' CoP equals c - h c''/(g + c_z'') + (e_z x dL/dt) / F_z for
+    the solved motion (h: COM height above the soles; dL/dt from Pinocchio), to 1e-6 m."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    c, ddc, ldot = centroidal(robot, q, v, sol.dv)
+    fz = sol.forces[:, 2].sum()
+    assert fz == pytest.approx(robot.total_mass * (G + ddc[2]), rel=1e-6)
+    h = c[2] - robot.sole_pose(q, "left").translation[2]
+    zmp = c[:2] - h * ddc[:2] / (G + ddc[2]) + np.array([-ldot[1], ldot[0]]) / fz
+    np.testing.assert_allclose(zmp, sol.cop, atol=1e-6)
+    # the motion is not trivial: the angular-momentum term is centimetres
+    assert np.linalg.norm(ldot[:2]) / fz > 0.005
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lip_exact_shifts_the_cop_by_the_angular_momentum_rate(robot, sole_half, seed):
+    """With lip_exact (unfiltered), the next solve's CoP is the command plus
+    (e_z x dL/dt) / F_z of the previous solve (dL/dt from Pinocchio on its dv); without it
+    the CoP stays at the command."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    plain = WholeBodyController(robot, sole_half, lip_exact=False)
+    exact = WholeBodyController(robot, sole_half, lip_exact=True, ldot_filter=0.0)
+    first = exact.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    np.testing.assert_allclose(first.cop, cop, atol=1e-6)  # no dL/dt known yet
+    _, _, ldot = centroidal(robot, q, v, first.dv)
+    offset = np.array([-ldot[1], ldot[0]]) / first.forces[:, 2].sum()
+    assert 0.005 < np.linalg.norm(offset)
+    shifted = cop + offset
+    left = robot.sole_pose(q, "left").translation[:2]
+    assert np.all(np.abs(shifted - left) < np.array(sole_half) - 0.005), "offset leaves the sole"
+    second = exact.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    np.testing.assert_allclose(second.cop, shifted, atol=1e-6)
+    for _ in range(2):
+        np.testing.assert_allclose(
+            plain.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing).cop, cop, atol=1e-6
+        )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lip_exact_fixed_point_puts_the_lip_zmp_on_the_command(robot, sole_half, seed):
+    """Repeated solves at one state (unfiltered lip_exact) converge to a CoP at which the COM
+    obeys the LIP about the command, c - h c''/(g + c_z'') = p_cmd (0.1 mm); without
+    lip_exact it misses by the (centimetre) angular-momentum term."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    sole_z = robot.sole_pose(q, "left").translation[2]
+
+    def lip_zmp(sol) -> np.ndarray:
+        c, ddc, _ = centroidal(robot, q, v, sol.dv)
+        return c[:2] - (c[2] - sole_z) * ddc[:2] / (G + ddc[2])
+
+    plain = WholeBodyController(robot, sole_half, lip_exact=False)
+    miss = np.linalg.norm(
+        lip_zmp(plain.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)) - cop
+    )
+    assert miss > 0.005
+    exact = WholeBodyController(robot, sole_half, lip_exact=True, ldot_filter=0.0)
+    for _ in range(30):
+        sol = exact.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    np.testing.assert_allclose(lip_zmp(sol), cop, atol=1e-4)
