@@ -231,14 +231,17 @@ def eq39_step(
         damping: ``(threshold, max_damping)`` of :func:`damped_solve`.
     """
     J1, J2 = k.J1, k.J2
+    J1w = J1[3:]
     rhs = np.empty((6, 7))
     rhs[:, 0] = e[6:12]
-    rhs[:, 1:] = k.X21 @ J1
+    # X21 J1 (eq. 26) without forming X21: [J_v1 + [r1 - r2]x J_w1; J_w1].
+    rhs[:3, 1:] = J1[:3] + _skew(k.r1 - k.r2) @ J1w
+    rhs[3:, 1:] = J1w
     Y = damped_solve(J2, rhs, *damping)  # [J2^-1 dx2, J2^-1 X21 J1]
     a, B = Y[:, 0], Y[:, 1:]
     A1 = np.empty((6, 6))
     A1[:3] = _jt(k, B)
-    A1[3:] = -J1[3:]
+    np.negative(J1w, out=A1[3:])
     b1 = np.empty(6)
     b1[:3] = e[3:6] - k.Jc2 @ a  # dc_t
     b1[3:] = e[0:3]
@@ -329,19 +332,27 @@ class WholeBodyIK:
         self._tol = np.array((rotation_tolerance, tolerance, tolerance, rotation_tolerance))
         self._tol2 = np.square(self._tol)
         self._q = pin.neutral(model)  # base at the identity; joints written in place
+        self._last = None  # (stance, joints bytes, _in_base result) of the last evaluation
 
     # ------------------------------------------------------------------ kinematics
 
     def _in_base(self, joints: np.ndarray, stance: str):
         """Forward kinematics and Jacobians with the base at the identity (pelvis frame).
 
+        The last result is kept: the closed loop's next solve starts from the joints this
+        one ended on, so its first evaluation needs no Pinocchio pass (the kinematics
+        depend on the joints and the stance only, not on the targets).
+
         Args:
             joints: ``(12,)`` [limb 1, limb 2] joint angles [rad].
 
         Returns:
-            ``(k, M1, M2)``: :class:`LimbKinematics` in the pelvis frame and the sole
-            placements in the pelvis frame (views into the Pinocchio data).
+            ``(k, R1, R2)``: :class:`LimbKinematics` in the pelvis frame and the sole
+            orientations (3, 3) in the pelvis frame.
         """
+        key = joints.tobytes()
+        if self._last is not None and self._last[0] == stance and self._last[1] == key:
+            return self._last[2]
         m, d, fids = self._model, self._data, self.robot.sole_frame_ids
         swing = _OTHER[stance]
         s1, s2 = self._sv[stance], self._sv[swing]
@@ -361,7 +372,9 @@ class WholeBodyIK:
             Jc1=Jc[:, s1],
             Jc2=Jc[:, s2],
         )
-        return k, M1, M2
+        result = (k, M1.rotation.copy(), M2.rotation.copy())
+        self._last = (stance, key, result)
+        return result
 
     def limb_kinematics(self, q: np.ndarray, stance: str) -> LimbKinematics:
         """The per-limb quantities, world orientation, at a full configuration ``q``.
@@ -414,18 +427,55 @@ class WholeBodyIK:
         q_init = np.asarray(q_init, dtype=float)
         if q_init.shape != (self._model.nq,) or not math.isfinite(q_init.sum()):
             raise ValueError(f"q_init must be a finite ({self._model.nq},) configuration")
-        stance = targets.stance
+        return self.solve_trusted(
+            targets.stance,
+            targets.stance_sole.rotation,
+            targets.stance_sole.translation,
+            targets.com,
+            targets.swing_sole.rotation,
+            targets.swing_sole.translation,
+            q_init,
+            time,
+            targets.base_rotation,
+        )
+
+    def solve_trusted(
+        self,
+        stance: str,
+        stance_rotation: np.ndarray,
+        stance_position: np.ndarray,
+        com: np.ndarray,
+        swing_rotation: np.ndarray,
+        swing_position: np.ndarray,
+        q_init: np.ndarray,
+        time: float | None = None,
+        base_rotation: np.ndarray = _IDENTITY3,
+    ) -> IKResult:
+        """:meth:`solve` for the 1 kHz loop: the targets as arrays, not checked.
+
+        Args:
+            stance: ``"left"`` or ``"right"`` (limb 1).
+            stance_rotation, stance_position: the stance sole's world pose, (3, 3), (3,).
+            com: ``(3,)`` COM reference [m].
+            swing_rotation, swing_position: the other sole's world pose reference.
+            q_init: ``(19,)`` finite initial guess (only its joints are used).
+            time, base_rotation: as for :meth:`solve` / :class:`IKTargets`.
+
+        The caller guarantees what :class:`IKTargets` and :meth:`solve` check (finite
+        values, shapes, a rotation); the result and the errors are those of
+        :meth:`solve`.
+        """
         lower, upper = self._lower[stance], self._upper[stance]
         joints = np.concatenate((q_init[self._sq[stance]], q_init[self._sq[_OTHER[stance]]]))
         joints = np.minimum(np.maximum(joints, lower), upper)
         # Target constants for the pelvis-frame residual.
         ref = (
-            targets.stance_sole.rotation.T,
-            targets.stance_sole.translation,
-            targets.base_rotation,
-            targets.com,
-            targets.swing_sole.translation,
-            targets.swing_sole.rotation,
+            stance_rotation.T,
+            stance_position,
+            base_rotation,
+            com,
+            swing_position,
+            swing_rotation,
         )
 
         k, e, base = self._evaluate(joints, stance, ref)
@@ -462,15 +512,15 @@ class WholeBodyIK:
     def _evaluate(self, joints: np.ndarray, stance: str, ref: tuple):
         """Kinematics (pelvis frame), residual ``[e_o, dc, dx2]`` (pelvis frame), base pose."""
         R1t_T, p1t, Ro_ref, c_ref, p2_ref, R2_ref = ref
-        k, M1, M2 = self._in_base(joints, stance)
-        Ro_T = M1.rotation @ R1t_T  # R_o^T, with R_o = R1_ref (R1^o)^T
-        p_o = p1t - Ro_T.T @ M1.translation
+        k, R1, R2 = self._in_base(joints, stance)
+        Ro_T = R1 @ R1t_T  # R_o^T, with R_o = R1_ref (R1^o)^T
+        p_o = p1t - Ro_T.T @ k.r1
         e = np.empty(12)
         # World residuals rotated into the pelvis frame: R^T log(A) = log(R^T A R).
         e[0:3] = pin.log3(Ro_T @ Ro_ref)
         e[3:6] = Ro_T @ (c_ref - p_o) - k.com
         e[6:9] = Ro_T @ (p2_ref - p_o) - k.r2
-        e[9:12] = pin.log3(Ro_T @ R2_ref @ M2.rotation.T)
+        e[9:12] = pin.log3(Ro_T @ R2_ref @ R2.T)
         return k, e, (Ro_T, p_o)
 
     def _result(self, joints, stance, base, errors2, iterations, history) -> IKResult:

@@ -25,6 +25,7 @@ command must already lie inside the support polygon (the loop clamps it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ from biped_dcm.errors import BipedDCMError
 from biped_dcm.robot.model import RobotModel
 from biped_dcm.support import SupportPolygon
 
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 FORCE_SCALE = 100.0  # [N] unit of the force unknowns inside the QP
 
 
@@ -137,38 +139,31 @@ class WholeBodyController:
             [[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]]
         )
         self.nv = self.model.nv
-        self._qps: dict[int, proxqp.dense.QP] = {}  # one per number of stance feet
+        self._ws: dict[int, _Workspace] = {}  # one per number of stance feet
         self._damping = np.asarray(self.model.damping)[6:].copy()
         w = np.full(self.nv, self.gains.joint_weight)
         w[:6] = self.gains.base_weight
         self._w = w
+        self._diag_w = np.diag(w)
         self._leg_v = {
             side: np.array([self.model.joints[self.model.getJointId(j)].idx_v for j in names])
             for side, names in robot.LEG_JOINTS.items()
         }
+        self._w_swing = {}
+        for side, cols in self._leg_v.items():
+            ws = w.copy()
+            ws[cols] = self.gains.swing_joint_weight
+            self._w_swing[side] = (ws, np.diag(ws))
         self._mj_order = np.argsort(robot.pin_idx_v - 6)  # identity for this model
         self._mj_from_pin = robot.pin_idx_v - 6
 
-    @staticmethod
-    def _add_task(
-        H: np.ndarray, gvec: np.ndarray, J: np.ndarray, target: np.ndarray, weight: float
-    ) -> None:
-        """Add w || J dv - target ||^2 to the cost (dv = the first J.shape[1] unknowns)."""
-        nv = J.shape[1]
-        H[:nv, :nv] += weight * (J.T @ J)
-        gvec[:nv] -= weight * (J.T @ target)
-
-    def _qp(self, n_feet: int) -> proxqp.dense.QP:
-        if n_feet not in self._qps:
-            nf = 12 * n_feet
-            n = self.nv + nf
-            n_eq = 6 + 2
-            n_in = 4 * 4 * n_feet  # 4 friction rows per corner; f_z >= 0 via box
-            qp = proxqp.dense.QP(n, n_eq, n_in, True)
-            _configure(qp)
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            self._qps[n_feet] = qp
-        return self._qps[n_feet]
+    def _workspace(self, n_feet: int, swing: bool) -> _Workspace:
+        key = (n_feet, swing)
+        ws = self._ws.get(key)
+        if ws is None:
+            ws = _Workspace(self.nv, n_feet, swing, self.gains)
+            self._ws[key] = ws
+        return ws
 
     def solve(
         self,
@@ -196,148 +191,262 @@ class WholeBodyController:
         """
         model, data, g = self.model, self.data, self.gains
         nv = self.nv
-        n_feet = len(stance)
-        nf = 12 * n_feet
-        n = nv + nf
+        ws = self._workspace(len(stance), swing is not None)
+        H, gvec, A, b, Hd, gd = ws.H, ws.g, ws.A, ws.b, ws.Hd, ws.gd
+        J_task, t_task = ws.J_task, ws.t_task
 
-        pin.computeAllTerms(model, data, q, v)  # M, nle, joint Jacobians, frames
-        pin.forwardKinematics(model, data, q, v, np.zeros(nv))
+        # One Pinocchio pass: M, nle, joint Jacobians, and the joint accelerations at
+        # dv = 0 (what getFrameClassicalAcceleration reads: the dJ v terms below).
+        pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
         M = data.M
         h = data.nle
 
+        # Joint-space task: w || dv - dv_des ||^2 (H block diag(w), gradient -w dv_des).
         e = pin.difference(model, q, q_ref)
         dv_des = a_ref + g.kp * e + g.kd * (v_ref - v)
-
-        H = np.zeros((n, n))
-        gvec = np.zeros(n)
-        w = self._w
-        if swing is not None:
+        if swing is None:
+            w, diag_w = self._w, self._diag_w
+        else:
             # The swing leg follows its world-frame task; its joint-space setpoint only
             # regularises (it is off whenever the trunk is not exactly upright).
-            w = w.copy()
-            w[self._leg_v[swing.side]] = g.swing_joint_weight
-        H[:nv, :nv] = np.diag(w)
-        gvec[:nv] = -w * dv_des
-        # Forces enter the QP in units of FORCE_SCALE so that their columns have the
-        # magnitude of the accelerations' (the problem is better conditioned).
-        H[nv:, nv:] = g.force_weight * FORCE_SCALE**2 * np.eye(nf)
+            w, diag_w = self._w_swing[swing.side]
+        np.multiply(w, dv_des, out=gd)
+        np.negative(gd, out=gd)
 
-        # Trunk upright (world frame): w_t || J_w dv - (-Kp log R - Kd w) ||^2.
-        base = data.oMi[1]
-        J_base = pin.getJointJacobian(model, data, 1, pin.LOCAL_WORLD_ALIGNED)[3:]
-        omega = base.rotation @ v[3:6]
-        a_trunk = -g.task_kp * pin.log3(base.rotation) - g.task_kd * omega
-        self._add_task(H, gvec, J_base, a_trunk, g.trunk_weight)
+        # World-frame tasks w_i || J_i dv - target_i ||^2, stacked (ws.J_task rows):
+        # trunk upright, J_w dv -> -Kp log R - Kd w; the swing sole on its reference;
+        # the stance soles still, J dv + dJ v + k_c J v -> 0.
+        R_base = data.oMi[1].rotation
+        J_task[0:3] = pin.getJointJacobian(model, data, 1, _LWA)[3:]
+        t_task[0:3] = -g.task_kp * pin.log3(R_base) - g.task_kd * (R_base @ v[3:6])
+        row = 3
         if swing is not None:
             fid = self.robot.sole_frame_ids[swing.side]
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            dJv = pin.getFrameClassicalAcceleration(
-                model, data, fid, pin.LOCAL_WORLD_ALIGNED
-            ).vector
+            J = J_task[3:9]
+            J[:] = pin.getFrameJacobian(model, data, fid, _LWA)
             oMf = data.oMf[fid]
             vel = J @ v
-            a_lin = (
+            target = t_task[3:9]
+            target[:3] = (
                 swing.acceleration
                 + g.task_kp * (swing.position - oMf.translation)
                 + g.task_kd * (swing.velocity - vel[:3])
             )
-            a_ang = -g.task_kp * pin.log3(oMf.rotation) - g.task_kd * vel[3:]
-            self._add_task(H, gvec, J, np.concatenate([a_lin, a_ang]) - dJv, g.swing_weight)
-
-        A = np.zeros((8, n))
-        b = np.zeros(8)
-        C = np.zeros((16 * n_feet, n))
-        JcT = np.zeros((nv, nf))
-        corners_world = []
-        row = 6  # the two CoP rows follow the 6 dynamics rows
+            target[3:] = -g.task_kp * pin.log3(oMf.rotation) - g.task_kd * vel[3:]
+            target -= pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            row = 9
+        JcT, corners, G = ws.JcT, ws.corners, ws.G
         for k, side in enumerate(stance):
             fid = self.robot.sole_frame_ids[side]
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            dJv = pin.getFrameClassicalAcceleration(
-                model, data, fid, pin.LOCAL_WORLD_ALIGNED
-            ).vector
-            self._add_task(H, gvec, J, -dJv - g.contact_damping * (J @ v), g.contact_weight)
+            J = J_task[row : row + 6]
+            J[:] = pin.getFrameJacobian(model, data, fid, _LWA)
+            target = t_task[row : row + 6]
+            np.multiply(J @ v, -g.contact_damping, out=target)
+            target -= pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            row += 6
             oMf = data.oMf[fid]
-            for c in range(4):
-                r_world = oMf.rotation @ self.corners_in_sole[c]
-                p = oMf.translation + r_world
-                corners_world.append(p)
-                col = 12 * k + 3 * c
-                # Generalized force of a point force: J_v^T f + J_w^T (r x f).
-                JcT[:, col : col + 3] = J[:3].T + J[3:].T @ pin.skew(r_world)
+            r_world = self.corners_in_sole @ oMf.rotation.T  # (4, 3) corner offsets
+            np.add(oMf.translation, r_world, out=corners[4 * k : 4 * k + 4])
+            # Generalized force of a point force f at r: J_v^T f + J_w^T (r x f), i.e.
+            # J^T [I; [r]x] for the corner's three columns (ws.G, linear in r).
+            np.matmul(r_world.reshape(1, 12), ws.skew_map, out=ws.G_skew)
+            np.matmul(J.T, G, out=JcT[:, 12 * k : 12 * k + 12])
+        Js = ws.J_scaled
+        np.multiply(J_task, ws.sqrt_w, out=Js)
+        Hd[:] = diag_w
+        Hd += Js.T @ Js
+        gd -= Js.T @ (ws.sqrt_w[:, 0] * t_task)
+
+        # Floating-base dynamics M_b dv + h_b = (J_c^T f)_b, forces in FORCE_SCALE units.
         A[:6, :nv] = M[:6]
-        A[:6, nv:] = -FORCE_SCALE * JcT[:6]
-        b[:6] = -h[:6]
-        corners_world = np.array(corners_world)
-        # The CoP equality needs the command inside the stance corners' hull; the loop
-        # clamps it to the landed soles, which can differ from the rocking soles by a
-        # hair: project it onto this tick's corners so the QP stays feasible.
+        np.multiply(JcT[:6], -FORCE_SCALE, out=A[:6, nv:])
+        np.negative(h[:6], out=b[:6])
+        cx, cy = float(cop[0]), float(cop[1])
         if self.lip_exact:
             # Multibody offset: with the centroidal angular momentum changing at dL/dt,
             # the COM obeys the LIP with ZMP p only if the feet's CoP is at
             # p + (e_z x dL/dt) / F_z (SPEC section 9). dL/dt is that of the previous
             # tick's solution, low-pass filtered (time constant ldot_filter).
-            cop = cop + np.array([-self._ldot[1], self._ldot[0]]) / self._fz
-        polygon = SupportPolygon(corners_world[:, :2])
-        cop = polygon.clamp(cop, 1e-3).zmp
+            cx, cy = cx + -self._ldot[1] / self._fz, cy + self._ldot[0] / self._fz
+        # The CoP equality needs the command inside the stance corners' hull; the loop
+        # clamps it to the landed soles, which can differ from the rocking soles by a
+        # hair: project it onto this tick's corners so the QP stays feasible.
+        cx, cy = ws.hull.clamp(corners[:, :2], (cx, cy), 1e-3)
         # CoP equality: sum_i f_z,i (x_i - p_x) = 0, same in y.
-        for i, p in enumerate(corners_world):
-            A[row, nv + 3 * i + 2] = FORCE_SCALE * (p[0] - cop[0])
-            A[row + 1, nv + 3 * i + 2] = FORCE_SCALE * (p[1] - cop[1])
-        mu = g.friction / np.sqrt(2.0)
-        for i in range(4 * n_feet):
-            fx, fy, fz = nv + 3 * i, nv + 3 * i + 1, nv + 3 * i + 2
-            r = 4 * i
-            C[r, fx], C[r, fz] = 1.0, -mu
-            C[r + 1, fx], C[r + 1, fz] = -1.0, -mu
-            C[r + 2, fy], C[r + 2, fz] = 1.0, -mu
-            C[r + 3, fy], C[r + 3, fz] = -1.0, -mu
-        lo = np.full(C.shape[0], -1e20)
-        up = np.zeros(C.shape[0])
-        lbox = np.full(n, -1e20)
-        ubox = np.full(n, 1e20)
-        lbox[nv + 2 :: 3] = 0.0
+        np.multiply(corners[:, 0] - cx, FORCE_SCALE, out=A[6, nv + 2 :: 3])
+        np.multiply(corners[:, 1] - cy, FORCE_SCALE, out=A[7, nv + 2 :: 3])
 
-        fresh = n_feet not in self._qps
-        qp = self._qp(n_feet)
-        if fresh:
-            qp.init(H, gvec, A, b, C, lo, up, lbox, ubox)
+        qp = ws.qp
+        if qp is None:
+            qp = ws.qp = _new_qp(ws)
+            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
         else:
-            qp.update(H, gvec, A, b, C, lo, up, lbox, ubox)
+            # C and the bounds are constant: only the cost and the equalities change.
+            qp.update(H=H, g=gvec, A=A, b=b)
         qp.solve()
         res = qp.results
         if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             # A warm start from a very different contact state can mislead the solver's
             # infeasibility detection: retry once from scratch before giving up.
-            qp = proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
-            _configure(qp)
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.init(H, gvec, A, b, C, lo, up, lbox, ubox)
+            qp = ws.qp = _new_qp(ws)
+            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
             qp.solve()
-            self._qps[n_feet] = qp
             res = qp.results
-            self.last_problem = (H, gvec, A, b, C, lo, up, lbox, ubox)
+            self.last_problem = tuple(x.copy() for x in (H, gvec, A, b, ws.C, ws.lo, ws.up))
         if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             raise WbcError(f"whole-body QP not solved ({res.info.status}) with stance {stance}")
         x = res.x
-        dv = x[:nv]
+        dv = x[:nv].copy()
         f = FORCE_SCALE * x[nv:]
-        if self.lip_exact:
-            pin.computeCentroidalMapTimeVariation(model, data, q, v)
-            ldot = data.Ag[3:] @ dv + data.dAg[3:] @ v
-            self._ldot += self._alpha * (ldot - self._ldot)
-            self._fz = max(float(f[2::3].sum()), 0.5 * self._weight)
-        tau_pin = M[6:] @ dv + h[6:] - JcT[6:] @ f + self._damping * v[6:]
         fz = f[2::3]
-        total = fz.sum()
-        achieved = (fz @ corners_world[:, :2]) / total if total > 1e-9 else np.full(2, np.nan)
+        total = float(fz.sum())
+        tau_pin = M[6:] @ dv + h[6:] - JcT[6:] @ f + self._damping * v[6:]
+        if self.lip_exact:
+            # dL/dt = (A_g dv + dA_g v)_angular of this solution (overwrites data's
+            # kinematics, not needed any more this tick).
+            pin.computeCentroidalMomentumTimeVariation(model, data, q, v, dv)
+            ldot = data.dhg.angular
+            self._ldot += self._alpha * (ldot - self._ldot)
+            self._fz = max(total, 0.5 * self._weight)
+        achieved = (fz @ corners[:, :2]) / total if total > 1e-9 else np.full(2, np.nan)
         return WbcSolution(
             tau=tau_pin[self._mj_from_pin],
-            dv=dv.copy(),
+            dv=dv,
             cop=achieved,
-            forces=f.reshape(-1, 3).copy(),
+            forces=f.reshape(-1, 3),
         )
+
+
+class _Workspace:
+    """Preallocated QP data for one contact state (the constant parts filled once).
+
+    Unknowns ``x = [dv (nv,), f / FORCE_SCALE (12 k,)]``: forces enter in units of
+    FORCE_SCALE so that their columns have the magnitude of the accelerations' (the
+    problem is better conditioned).
+    """
+
+    def __init__(self, nv: int, n_feet: int, swing: bool, gains: WbcGains) -> None:
+        nf = 12 * n_feet
+        n = nv + nf
+        self.n = n
+        self.H = np.zeros((n, n))
+        self.H[nv:, nv:] = gains.force_weight * FORCE_SCALE**2 * np.eye(nf)
+        self.Hd = self.H[:nv, :nv]
+        self.g = np.zeros(n)
+        self.gd = self.g[:nv]
+        self.A = np.zeros((8, n))  # 6 floating-base dynamics rows, 2 CoP rows
+        self.b = np.zeros(8)
+        # The stacked world-frame tasks: trunk (3 rows), swing sole (6), stance soles (6).
+        weights = [gains.trunk_weight] * 3
+        if swing:
+            weights += [gains.swing_weight] * 6
+        weights += [gains.contact_weight] * 6 * n_feet
+        self.sqrt_w = np.sqrt(np.array(weights))[:, None]
+        self.J_task = np.zeros((len(weights), nv))
+        self.J_scaled = np.zeros((len(weights), nv))
+        self.t_task = np.zeros(len(weights))
+        # G = [I I I I; [r_1]x ... [r_4]x] (6, 12): the bottom half is linear in the
+        # corner offsets, G_skew (flat) = r (flat, 12) @ skew_map.
+        self.G = np.zeros((6, 12))
+        self.G[:3] = np.tile(np.eye(3), 4)
+        self.G_skew = self.G[3:].reshape(1, 36)
+        self.skew_map = np.zeros((12, 36))
+        for c in range(4):
+            for axis in range(3):
+                r = np.zeros(3)
+                r[axis] = 1.0
+                block = np.zeros((3, 12))
+                block[:, 3 * c : 3 * c + 3] = pin.skew(r)
+                self.skew_map[3 * c + axis] = block.ravel()
+        # Friction pyramid, 4 rows per corner: |f_x|, |f_y| <= mu/sqrt(2) f_z; then one
+        # row per corner for f_z >= 0. (As rows of C rather than proxsuite's box
+        # constraints: a box spans every unknown, and the solver's iterations are cheaper
+        # without one; the problem is the same.)
+        n_corners = 4 * n_feet
+        n_in = 5 * n_corners
+        self.C = np.zeros((n_in, n))
+        mu = gains.friction / np.sqrt(2.0)
+        for i in range(n_corners):
+            fx, fy, fz = nv + 3 * i, nv + 3 * i + 1, nv + 3 * i + 2
+            r = 4 * i
+            self.C[r, fx], self.C[r, fz] = 1.0, -mu
+            self.C[r + 1, fx], self.C[r + 1, fz] = -1.0, -mu
+            self.C[r + 2, fy], self.C[r + 2, fz] = 1.0, -mu
+            self.C[r + 3, fy], self.C[r + 3, fz] = -1.0, -mu
+            self.C[4 * n_corners + i, fz] = 1.0
+        self.lo = np.full(n_in, -1e20)
+        self.lo[4 * n_corners :] = 0.0
+        self.up = np.zeros(n_in)
+        self.up[4 * n_corners :] = 1e20
+        self.JcT = np.zeros((nv, nf))
+        self.corners = np.zeros((n_corners, 3))
+        self.hull = _CornerHull(4 * n_feet)
+        self.qp: proxqp.dense.QP | None = None
+
+
+def _new_qp(ws: _Workspace) -> proxqp.dense.QP:
+    qp = proxqp.dense.QP(ws.n, ws.A.shape[0], ws.C.shape[0])
+    _configure(qp)
+    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    return qp
+
+
+class _CornerHull:
+    """``SupportPolygon(points).clamp(p, margin).zmp`` for the sole corners, without
+    rebuilding the polygon every tick.
+
+    The corners move by micrometres from tick to tick, so last tick's hull vertices (their
+    indices) still make a convex polygon inside this tick's hull; that is checked (every
+    vertex inside every edge: convex, counter-clockwise), and the point is returned as is
+    when it lies inside every edge moved in by the margin with room to spare. That
+    polygon is inside the hull, so its shrunk copy is inside the hull's shrunk copy,
+    where :class:`SupportPolygon` returns the point as is too. Any other case (another
+    vertex set, a point near or beyond the shrunk edges) goes to :class:`SupportPolygon`
+    itself, and its vertices are kept for the next tick.
+    """
+
+    _SLACK = 1e-7  # [m] room required for the fast path (a disc of area 3e-14 m^2)
+
+    def __init__(self, n_points: int) -> None:
+        self.n_points = n_points
+        # Single sole: the corners (front-left, rear-left, rear-right, front-right) are CCW.
+        self._set([0, 1, 2, 3] if n_points == 4 else None)
+
+    def _set(self, idx: list[int] | None) -> None:
+        if idx is None:
+            self.edges = None
+            return
+        # Per polygon edge: its two ends and the other vertices (inside, if convex).
+        nxt = idx[1:] + idx[:1]
+        self.edges = [
+            (i, j, [k for k in idx if k not in (i, j)]) for i, j in zip(idx, nxt, strict=True)
+        ]
+
+    def clamp(self, points: np.ndarray, p: np.ndarray, margin: float) -> np.ndarray:
+        """Args: points ``(k, 2)`` [m], p ``(2,)`` [m], margin [m]; returns ``(2,)`` [m]."""
+        if self.edges is not None:
+            # Plain floats: for 4 to 8 points this is several times faster than numpy.
+            pts = points.tolist()
+            px, py = float(p[0]), float(p[1])
+            limit = -(margin + self._SLACK)
+            for i, j, others in self.edges:
+                x0, y0 = pts[i]
+                x1, y1 = pts[j]
+                ex, ey = x1 - x0, y1 - y0
+                length = math.hypot(ex, ey)
+                nx, ny = ey / length, -ex / length  # outward unit normal
+                c = nx * x0 + ny * y0
+                if nx * px + ny * py - c > limit:
+                    break
+                if any(nx * pts[k][0] + ny * pts[k][1] - c > 1e-12 for k in others):
+                    break
+            else:
+                return np.array((px, py))
+        polygon = SupportPolygon(points)
+        points_list = points.tolist()
+        self._set([points_list.index(v) for v in polygon.vertices.tolist()])
+        return polygon.clamp(p, margin).zmp
 
 
 def _configure(qp: proxqp.dense.QP) -> None:
@@ -351,3 +460,4 @@ def _configure(qp: proxqp.dense.QP) -> None:
     qp.settings.eps_dual_inf = 1e-12
     qp.settings.max_iter = 1000
     qp.settings.verbose = False
+    qp.settings.compute_timings = True
