@@ -77,9 +77,34 @@ class PushSchedule:
         return f
 
 
+#: Columns of the per-tick table behind the RunLog arrays (and the plots).
+_COLUMNS = {
+    "dcm_planned": slice(0, 2),
+    "zmp_planned": slice(2, 4),
+    "com_planned": slice(4, 6),
+    "dcm_measured": slice(6, 8),
+    "com_measured": slice(8, 11),
+    "cop": slice(11, 13),
+    "zmp_wanted": slice(13, 15),
+    "zmp_command": slice(15, 17),
+    "push_force": slice(17, 19),
+}
+_N_COLUMNS = 19
+#: Ticks between two block copies of the table into the recorder's channels.
+_RECORD_BLOCK = 100
+#: Stages of a tick, in :attr:`RunLog.time_per_tick_us`.
+STAGES = ("measure", "controller", "ik", "wbc", "mujoco", "recording", "other")
+
+
 @dataclass
 class RunLog:
-    """What a run produced, tick by tick (rows ``[0, ticks)`` are valid)."""
+    """What a run produced, tick by tick (rows ``[0, ticks)`` are valid).
+
+    ``time_per_tick_us`` holds the mean wall time of each stage of a tick [us]
+    (:data:`STAGES`; ``ik``, ``wbc`` and ``mujoco`` are the backend's split of its
+    ``advance``, when it reports one, else all of it is ``mujoco``; ``other`` is the rest
+    of the tick: loop bookkeeping, fall check, timers).
+    """
 
     scenario: Scenario
     plan: DcmPlan
@@ -104,6 +129,90 @@ class RunLog:
     error: str | None = None
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
+    time_per_tick_us: dict = field(default_factory=dict)
+
+
+class _Plots:
+    """The loop's recorder channels, filled in blocks from the tick table.
+
+    Per tick the loop writes one row of its table; the plots (and the 3D points every
+    10th tick) are copied from it every :data:`_RECORD_BLOCK` ticks, before the recorder
+    may send them, and at the end. Only the support polygon is written per tick (every
+    10th), since only the backend knows it.
+    """
+
+    def __init__(self, rec, table: np.ndarray) -> None:
+        self.rec = rec
+        self.table = table
+        self.done = 0
+        self.dcm_x = rec.channel("plots/dcm_x", 2, names=["planned", "measured"])
+        self.dcm_y = rec.channel("plots/dcm_y", 2, names=["planned", "measured"])
+        self.zmp = rec.channel(
+            "plots/zmp",
+            6,
+            names=["command x", "command y", "CoP x", "CoP y", "planned x", "planned y"],
+        )
+        self.push = rec.channel("plots/push", 2, names=["fx", "fy"])
+        self.dcm_err = rec.channel("plots/dcm_error", 1, names=["|DCM error|"])
+        self.p_dcm_planned = rec.channel(
+            "world/dcm/planned", 3, "points3d", every=10, radius=0.012, color=COLORS["planned"]
+        )
+        self.p_dcm_meas = rec.channel(
+            "world/dcm/measured", 3, "points3d", every=10, radius=0.012, color=COLORS["measured"]
+        )
+        self.p_com = rec.channel(
+            "world/com", 3, "points3d", every=10, radius=0.015, color=COLORS["com"]
+        )
+        self.p_zmp = rec.channel(
+            "world/zmp/command", 3, "points3d", every=10, radius=0.012, color=COLORS["zmp"]
+        )
+        self.p_cop = rec.channel(
+            "world/cop", 3, "points3d", every=10, radius=0.01, color=COLORS["cop"]
+        )
+        self.p_push = rec.channel("world/push", 6, "arrows3d", every=10)
+        self.p_support = rec.channel("world/support", 24, "strip3d", every=10)
+
+    def support(self, tick: int, polygon) -> None:
+        poly = polygon.vertices
+        k = min(len(poly), 8)
+        row = self.p_support[tick]
+        row[: 3 * k].reshape(k, 3)[:, :2] = poly[:k]
+        row[2 : 3 * k : 3] = 0.002
+
+    def copy(self, upto: int) -> None:
+        """Copy table rows ``[done, upto)`` into the channels."""
+        lo = self.done
+        if upto <= lo:
+            return
+        tb = self.table[lo:upto]
+        c = _COLUMNS
+        dcm_p, dcm_m = tb[:, c["dcm_planned"]], tb[:, c["dcm_measured"]]
+        self.dcm_x[lo:upto, 0], self.dcm_x[lo:upto, 1] = dcm_p[:, 0], dcm_m[:, 0]
+        self.dcm_y[lo:upto, 0], self.dcm_y[lo:upto, 1] = dcm_p[:, 1], dcm_m[:, 1]
+        self.zmp[lo:upto, 0:2] = tb[:, c["zmp_command"]]
+        self.zmp[lo:upto, 2:4] = tb[:, c["cop"]]
+        self.zmp[lo:upto, 4:6] = tb[:, c["zmp_planned"]]
+        self.push[lo:upto] = tb[:, c["push_force"]]
+        err = dcm_m - dcm_p
+        self.dcm_err[lo:upto, 0] = np.hypot(err[:, 0], err[:, 1])
+        first = lo + (-lo) % 10
+        if first < upto:
+            rows = slice(first, upto, 10)
+            sub = self.table[rows]
+            self.p_dcm_planned[rows, :2] = sub[:, c["dcm_planned"]]
+            self.p_dcm_planned[rows, 2] = 0.004
+            self.p_dcm_meas[rows, :2] = sub[:, c["dcm_measured"]]
+            self.p_dcm_meas[rows, 2] = 0.004
+            self.p_com[rows] = sub[:, c["com_measured"]]
+            self.p_zmp[rows, :2] = sub[:, c["zmp_command"]]
+            self.p_zmp[rows, 2] = 0.003
+            self.p_cop[rows, :2] = sub[:, c["cop"]]
+            self.p_cop[rows, 2] = 0.003
+            scale = 0.01  # 1 cm per N
+            self.p_push[rows, :3] = sub[:, c["com_measured"]]
+            self.p_push[rows, 3:5] = sub[:, c["push_force"]] * scale
+            self.p_push[rows, 5] = 0.0
+        self.done = upto
 
 
 def run_scenario(
@@ -133,28 +242,9 @@ def run_scenario(
     margin = scenario.controller.zmp_margin
 
     rec = recorder
-    dcm_x = rec.channel("plots/dcm_x", 2, names=["planned", "measured"])
-    dcm_y = rec.channel("plots/dcm_y", 2, names=["planned", "measured"])
-    zmp_plot = rec.channel(
-        "plots/zmp",
-        6,
-        names=["command x", "command y", "CoP x", "CoP y", "planned x", "planned y"],
-    )
-    push_plot = rec.channel("plots/push", 2, names=["fx", "fy"])
-    dcm_err_plot = rec.channel("plots/dcm_error", 1, names=["|DCM error|"])
-    p_dcm_planned = rec.channel(
-        "world/dcm/planned", 3, "points3d", every=10, radius=0.012, color=COLORS["planned"]
-    )
-    p_dcm_meas = rec.channel(
-        "world/dcm/measured", 3, "points3d", every=10, radius=0.012, color=COLORS["measured"]
-    )
-    p_com = rec.channel("world/com", 3, "points3d", every=10, radius=0.015, color=COLORS["com"])
-    p_zmp = rec.channel(
-        "world/zmp/command", 3, "points3d", every=10, radius=0.012, color=COLORS["zmp"]
-    )
-    p_cop = rec.channel("world/cop", 3, "points3d", every=10, radius=0.01, color=COLORS["cop"])
-    p_push = rec.channel("world/push", 6, "arrows3d", every=10)
-    p_support = rec.channel("world/support", 24, "strip3d", every=10)
+    table = np.full((n, _N_COLUMNS), np.nan)
+    table[:, _COLUMNS["push_force"]] = 0.0
+    plots = _Plots(rec, table)
     backend.register_channels(rec)
 
     sole_len, sole_wid = scenario.model.sole_length, scenario.model.sole_width
@@ -179,76 +269,52 @@ def run_scenario(
         ticks=0,
         dt=dt,
         time=np.arange(n) * dt,
-        dcm_planned=np.full((n, 2), np.nan),
-        dcm_measured=np.full((n, 2), np.nan),
-        com_measured=np.full((n, 3), np.nan),
-        com_planned=np.full((n, 2), np.nan),
-        zmp_command=np.full((n, 2), np.nan),
-        zmp_wanted=np.full((n, 2), np.nan),
-        cop=np.full((n, 2), np.nan),
-        push_force=np.zeros((n, 2)),
         saturated=np.zeros(n, dtype=bool),
+        **{name: table[:, cols] for name, cols in _COLUMNS.items() if name != "zmp_planned"},
     )
     step_prev = -1
     push_active = [False] * len(scenario.pushes)
-    wall0 = time.perf_counter()
+    t_end, n_steps = plan.t_end, plan.n_steps
+    reference = plan.reference
+    record_rows = table[:, _COLUMNS["dcm_measured"].start :]
+    saturated = log.saturated
+    backend_record = backend.record
+    # Stage clocks [s]: measure, controller, advance, recording, whole ticks.
+    clock = time.perf_counter
+    t_measure = t_control = t_advance = t_record = 0.0
+    wall0 = clock()
     next_progress = wall0 + 1.0
     tick = 0
     try:
         for tick in range(n):
             t = tick * dt
+            c0 = clock()
             m = backend.measure()
-            sample = plan.sample(t)
+            c1 = clock()
+            ref = reference(t)
             wanted = controller.zmp(t, m.dcm, plan)
             if clamp:
-                res = backend.support_polygon().clamp(wanted, margin)
+                polygon = backend.support_polygon()
+                res = polygon.clamp(wanted, margin)
                 zmp, sat = res.zmp, res.saturated
             else:
                 zmp, sat = wanted, False
             force = pushes.force(t)
+            c2 = clock()
 
-            log.dcm_planned[tick] = sample.dcm
-            log.dcm_measured[tick] = m.dcm
-            log.com_measured[tick] = m.com
-            log.com_planned[tick] = sample.com
-            log.zmp_command[tick] = zmp
-            log.zmp_wanted[tick] = wanted
-            log.cop[tick] = m.cop
-            log.push_force[tick] = force
-            log.saturated[tick] = sat
+            table[tick, 0:6] = ref
+            np.concatenate((m.dcm, m.com, m.cop, wanted, zmp, force), out=record_rows[tick])
+            saturated[tick] = sat
             log.ticks = tick + 1
-
-            dcm_x[tick] = (sample.dcm[0], m.dcm[0])
-            dcm_y[tick] = (sample.dcm[1], m.dcm[1])
-            zmp_plot[tick] = (zmp[0], zmp[1], m.cop[0], m.cop[1], sample.zmp[0], sample.zmp[1])
-            push_plot[tick] = force
-            dcm_err_plot[tick, 0] = np.hypot(*(m.dcm - sample.dcm))
             if tick % 10 == 0:
-                p_dcm_planned[tick] = (sample.dcm[0], sample.dcm[1], 0.004)
-                p_dcm_meas[tick] = (m.dcm[0], m.dcm[1], 0.004)
-                p_com[tick] = m.com
-                p_zmp[tick] = (zmp[0], zmp[1], 0.003)
-                p_cop[tick] = (m.cop[0], m.cop[1], 0.003)
-                scale = 0.01  # 1 cm per N
-                p_push[tick] = (
-                    m.com[0],
-                    m.com[1],
-                    m.com[2],
-                    force[0] * scale,
-                    force[1] * scale,
-                    0.0,
-                )
-                poly = backend.support_polygon().vertices
-                p_support[tick, : 3 * len(poly)] = np.column_stack(
-                    [poly, np.full(len(poly), 0.002)]
-                ).ravel()[:24]
-            backend.record(rec, tick)
+                plots.support(tick, backend.support_polygon())
+            backend_record(rec, tick)
 
-            k = sample.step_index if t < plan.t_end else plan.n_steps
+            k = plan.step_index(t) if t < t_end else n_steps
             if k != step_prev:
                 text = (
                     f"step {k} starts: support on footprint {k}"
-                    if k < plan.n_steps
+                    if k < n_steps
                     else "last step ended: standing"
                 )
                 rec.event(t, text)
@@ -263,21 +329,29 @@ def run_scenario(
                         "WARN",
                     )
                     push_active[i] = active
+            c3 = clock()
 
             backend.advance(zmp, force)
+            c4 = clock()
             reason = backend.fall_reason()
             if reason is not None:
                 raise FallDetected(t + dt, reason)
-            rec.maybe_flush(tick)
-            if progress is not None and time.perf_counter() > next_progress:
+            if (tick + 1) % _RECORD_BLOCK == 0:
+                plots.copy(tick + 1)
+                rec.maybe_flush(tick + 1)
+            t_measure += c1 - c0
+            t_control += c2 - c1
+            t_record += c3 - c2 + clock() - c4
+            t_advance += c4 - c3
+            if progress is not None and c4 > next_progress:
                 progress(t, n * dt)
-                next_progress = time.perf_counter() + 1.0
+                next_progress = clock() + 1.0
     except FallDetected as fall:
         log.fell, log.fall_time, log.fall_reason = True, fall.time, fall.reason
         rec.event(fall.time, f"FALL: {fall.reason}", "ERROR")
     except KeyboardInterrupt as exc:
         log.interrupted = True
-        _finish(log, rec, backend, wall0)
+        _finish(log, rec, backend, plots, wall0, (t_measure, t_control, t_advance, t_record))
         exc.run_log = log
         raise
     except BipedDCMError as exc:
@@ -287,17 +361,38 @@ def run_scenario(
         log.fall_reason = f"solver failure: {exc}"
         log.error = str(exc)
         rec.event(t_fail, f"FALL: {log.fall_reason}", "ERROR")
-    _finish(log, rec, backend, wall0)
+    _finish(log, rec, backend, plots, wall0, (t_measure, t_control, t_advance, t_record))
     return log
 
 
-def _finish(log: RunLog, rec, backend, wall0: float) -> None:
+def _finish(log: RunLog, rec, backend, plots: _Plots, wall0: float, clocks: tuple) -> None:
     log.wall_time = time.perf_counter() - wall0
     try:
         log.extra.update(getattr(backend, "run_metrics", lambda: {})())
+        _stage_times(log, clocks)
     finally:
         backend.close()
+        plots.copy(log.ticks)
         rec.close(log.ticks)
+
+
+def _stage_times(log: RunLog, clocks: tuple) -> None:
+    """Fill ``log.time_per_tick_us`` (and the backend's ``time_per_tick_us`` metric)."""
+    n = max(log.ticks, 1)
+    t_measure, t_control, t_advance, t_record = clocks
+    split = log.extra.get("time_per_tick_us")  # the backend's split of advance [us]
+    us = {"measure": t_measure, "controller": t_control}
+    if split:
+        for key in ("ik", "wbc", "mujoco"):
+            us[key] = split.get(key, 0.0) * 1e-6 * n
+    else:
+        us.update(ik=0.0, wbc=0.0, mujoco=t_advance)
+    us["recording"] = t_record
+    us["other"] = max(log.wall_time - sum(us.values()), 0.0)
+    log.time_per_tick_us = {k: 1e6 * us[k] / n for k in STAGES}
+    if split:
+        split.clear()
+        split.update(log.time_per_tick_us)
 
 
 def n_ticks_for(scenario: Scenario) -> int:

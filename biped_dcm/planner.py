@@ -356,6 +356,24 @@ class DcmPlan:
             )
         )
 
+    def reference(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """The loop's 1 kHz fast path: ``(dcm_x, dcm_y, zmp_x, zmp_y, com_x, com_y)`` [m]
+        at ``t``, the same values as :meth:`sample`'s ``dcm``, ``zmp`` and ``com``
+        (same operations in the same order), without building a :class:`PlanSample`."""
+        c, tau = self._local(t)
+        e = 0.0 if c[2] else math.exp(self.omega * tau)
+        ei = math.exp(-self.omega * tau)
+        st_x, st_y = c[5] * tau, c[6] * tau
+        zx, zy = c[3] + st_x, c[4] + st_y
+        return (
+            c[7] + st_x + c[9] * e,
+            c[8] + st_y + c[10] * e,
+            zx,
+            zy,
+            zx + 0.5 * c[9] * e + c[11] * ei,
+            zy + 0.5 * c[10] * e + c[12] * ei,
+        )
+
     def sample(self, t: float) -> PlanSample:
         """Full reference (ZMP, DCM, COM and their derivatives) at ``t``."""
         i = self._segment(t)

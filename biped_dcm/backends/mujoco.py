@@ -48,6 +48,8 @@ TRUNK_MAX_TILT = 0.6  # [rad]
 TOUCHDOWN_FORCE = 30.0  # [N] vertical force that counts as touch-down
 LOW_BODY_HEIGHT = 0.05  # [m] a knee or hip lower than this is on the floor
 DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
+_IDENTITY3 = np.eye(3)
+_IDENTITY3.setflags(write=False)
 
 
 class MujocoBackend:
@@ -71,6 +73,16 @@ class MujocoBackend:
         self.sole_geom = {side: m.geom(f"{side}_sole_box").id for side in SIDES}
         self.sole_site = {side: m.site(f"{side}_sole").id for side in SIDES}
         self._geom_side = {g: s for s, g in self.sole_geom.items()}
+        # Per geom: the index in SIDES of the sole it is, -1 for any other geom.
+        self._geom_side_index = np.full(m.ngeom, -1, dtype=int)
+        for side, g in self.sole_geom.items():
+            self._geom_side_index[g] = SIDES.index(side)
+        # The vectorised contact read (_read_contacts) takes a contact's force as its
+        # first three efc_force rows: so it is for elliptic cones with condim 3 (what
+        # mj_contactForce returns then); other settings take the per-contact loop.
+        self._elliptic3 = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and all(
+            m.geom_condim[g] == 3 for g in self.sole_geom.values()
+        )
         self.pelvis = m.body("pelvis").id
         self._low_bodies = [m.body(f"{s}_{b}").id for s in SIDES for b in ("shank", "thigh")]
         self._push_bodies = {}
@@ -100,6 +112,10 @@ class MujocoBackend:
         self._phase_key = None
         self._polygon: SupportPolygon | None = None
         self._landed: dict[str, pin.SE3] = {}
+        # The same poses as (rotation (3, 3), translation (3,)) arrays, for the IK.
+        self._landed_arrays: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._zero_v = np.zeros(self.robot.pin_model.nv)
+        self._pushed = False
         self._in_contact = {s: True for s in SIDES}
         # Metrics accumulated every tick.
         self._ss_sq_err = 0.0
@@ -110,7 +126,7 @@ class MujocoBackend:
         self._ik_iter_max = 0
         self._touchdown_errors: list[float] = []
         self.touchdowns: list[tuple] = []
-        self._timing = {"ik": 0.0, "wbc": 0.0, "mujoco": 0.0, "measure": 0.0}
+        self._timing = {"ik": 0.0, "wbc": 0.0, "mujoco": 0.0}
         self._touched_step = -1
         self._stance_changed = False
         self._step_now: StepContacts | None = None
@@ -144,7 +160,7 @@ class MujocoBackend:
         d.qpos[1] += mid[1]
         mujoco.mj_forward(m, d)
         for side in SIDES:
-            self._landed[side] = self._sole_pose(side)
+            self._land(side, self._sole_pose(side))
         self._q_ref = self.robot.qpos_mj_to_pin(d.qpos)
         mujoco.mj_step1(m, d)
 
@@ -174,6 +190,10 @@ class MujocoBackend:
         return pin.SE3(
             self.data.site_xmat[sid].reshape(3, 3).copy(), self.data.site_xpos[sid].copy()
         )
+
+    def _land(self, side: str, pose: pin.SE3) -> None:
+        self._landed[side] = pose
+        self._landed_arrays[side] = (pose.rotation.copy(), pose.translation.copy())
 
     def _measure_dcm(self) -> np.ndarray:
         d = self.data
@@ -211,7 +231,6 @@ class MujocoBackend:
 
     # ------------------------------------------------------------------ Backend API
     def measure(self) -> Measurement:
-        t0 = time.perf_counter()
         d = self.data
         mujoco.mj_subtreeVel(self.model, d)
         com = d.subtree_com[self.pelvis].copy()
@@ -220,7 +239,6 @@ class MujocoBackend:
         self._step_now, self._stance_now = self._phase(self.t)
         self._stance_changed = self._stance_now != stance_before
         self._update_contacts(self._step_now, self._stance_now, self.t)
-        self._timing["measure"] += time.perf_counter() - t0
         return Measurement(
             t=self.t, com=com, com_vel=vel, dcm=com[:2] + vel[:2] / self.omega, cop=self._cop.copy()
         )
@@ -254,17 +272,29 @@ class MujocoBackend:
         swing_task = None
         if step is not None and step.swing not in stance:
             limb1 = step.support
-            swing_pose, swing_task = self._swing_target(step, t)
+            swing_task = self._swing_target(step, t)
+            swing_pose = (_IDENTITY3, swing_task.position)  # level, on the spline
         elif step is not None:
             limb1 = step.support
-            swing_pose = self._landed[step.swing]
+            swing_pose = self._landed_arrays[step.swing]
         else:
             limb1 = self.gait.steps[-1].support if self.gait.steps else "left"
-            swing_pose = self._landed[other(limb1)]
-        targets = IKTargets(
-            stance=limb1, stance_sole=self._landed[limb1], com=com_target, swing_sole=swing_pose
-        )
-        res = self.ik.solve(targets, self._q_ref, time=t if t >= 0 else None)
+            swing_pose = self._landed_arrays[other(limb1)]
+        stance_pose = self._landed_arrays[limb1]
+        ik_time = t if t >= 0 else None
+        if math.isfinite(com_target[0] + com_target[1]):
+            # The landed poses and the spline are finite by construction.
+            res = self.ik.solve_trusted(
+                limb1, *stance_pose, com_target, *swing_pose, self._q_ref, ik_time
+            )
+        else:  # let IKTargets say what is wrong
+            targets = IKTargets(
+                stance=limb1,
+                stance_sole=pin.SE3(*stance_pose),
+                com=com_target,
+                swing_sole=pin.SE3(*swing_pose),
+            )
+            res = self.ik.solve(targets, self._q_ref, time=ik_time)
         q_ref = res.q
         if t >= 0:
             self._ik_residual_max = max(
@@ -282,21 +312,27 @@ class MujocoBackend:
         t1 = time.perf_counter()
 
         # --- joint level: whole-body QP with the CoP equality
-        sol = self.wbc.solve(q, v, q_ref, v_ref, np.zeros_like(v), stance, zmp, swing_task)
+        sol = self.wbc.solve(q, v, q_ref, v_ref, self._zero_v, stance, zmp, swing_task)
         d.ctrl[:] = sol.tau
         t2 = time.perf_counter()
 
         # --- push at the whole-body COM (eq. 16's point-mass equivalent) or a body
-        d.xfrc_applied[:] = 0.0
+        if self._pushed:
+            d.xfrc_applied[:] = 0.0
+            self._pushed = False
         if push_force[0] != 0.0 or push_force[1] != 0.0:
             self._apply_push(push_force, t)
+            self._pushed = True
 
         mujoco.mj_step2(m, d)
         self._read_contacts()
         self._zmp_feet = sol.cop
-        if t >= 0 and len(stance) == 1 and not np.isnan(self._cop[0]):
-            self._ss_sq_err += float(np.sum((self._cop - sol.cop) ** 2))
-            self._ss_sq_lip += float(np.sum((self._cop - zmp) ** 2))
+        if t >= 0 and len(stance) == 1 and not math.isnan(self._cop[0]):
+            cop, feet = self._cop.tolist(), sol.cop.tolist()
+            ex, ey = cop[0] - feet[0], cop[1] - feet[1]
+            self._ss_sq_err += ex * ex + ey * ey
+            ex, ey = cop[0] - float(zmp[0]), cop[1] - float(zmp[1])
+            self._ss_sq_lip += ex * ex + ey * ey
             self._ss_ticks += 1
         mujoco.mj_step1(m, d)
         t3 = time.perf_counter()
@@ -305,7 +341,7 @@ class MujocoBackend:
             self._timing["wbc"] += t2 - t1
             self._timing["mujoco"] += t3 - t2
 
-    def _swing_target(self, step: StepContacts, t: float) -> tuple[pin.SE3, SwingTask]:
+    def _swing_target(self, step: StepContacts, t: float) -> SwingTask:
         if self._swing_step != step.index:
             start = self._landed[step.swing].translation.copy()
             end = np.array([step.swing_to[0], step.swing_to[1], 0.0])
@@ -319,8 +355,7 @@ class MujocoBackend:
             )
             self._swing_step = step.index
         sample = self._swing.sample(t)
-        task = SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration)
-        return pin.SE3(np.eye(3), sample.position), task
+        return SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration)
 
     def _update_contacts(self, step, stance, t) -> None:
         """Record where a foot lands (its pose becomes the stance reference)."""
@@ -328,7 +363,7 @@ class MujocoBackend:
             now = side in stance
             if now and not self._in_contact[side]:
                 pose = self._sole_pose(side)
-                self._landed[side] = pose
+                self._land(side, pose)
                 if step is not None and t >= 0:
                     planned = step.swing_to if side == step.swing else step.support_xy
                     self._touchdown_errors.append(
@@ -353,6 +388,47 @@ class MujocoBackend:
 
     def _read_contacts(self) -> None:
         """CoP and per-foot vertical force from the sole contacts of the last step."""
+        if not self._elliptic3:
+            self._read_contacts_loop()
+            return
+        d = self.data
+        con = d.contact
+        # Plain floats: for the handful of contacts of two soles this is several times
+        # faster than numpy (or than mj_contactForce and the contact structs per contact).
+        dims = con.dim.tolist()
+        if any(n != 3 for n in dims):
+            self._read_contacts_loop()
+            return
+        side_of = self._geom_side_index.tolist()
+        geom1, geom2 = con.geom1.tolist(), con.geom2.tolist()
+        adr = con.efc_address.tolist()
+        frame = con.frame.tolist()
+        pos = con.pos.tolist()
+        f = d.efc_force.tolist()
+        num_x = num_y = fz_total = 0.0
+        foot = [0.0, 0.0]
+        for i in range(len(dims)):
+            side = side_of[geom1[i]]
+            if side < 0:
+                side = side_of[geom2[i]]  # geom1 first, as the dict lookup of the loop
+            if side < 0 or adr[i] < 0:  # not a sole, or no efc rows: no force
+                continue
+            a, fr = adr[i], frame[i]
+            # Contact-frame force (normal, tangent 1, tangent 2) = its efc_force rows
+            # (elliptic cone, condim 3); world z = the frame's z column (rows: axes) . f.
+            fz = abs(fr[2] * f[a] + fr[5] * f[a + 1] + fr[8] * f[a + 2])
+            num_x += fz * pos[i][0]
+            num_y += fz * pos[i][1]
+            fz_total += fz
+            foot[side] += fz
+        self._foot_fz[0], self._foot_fz[1] = foot
+        if fz_total > 1.0:
+            self._cop = np.array((num_x / fz_total, num_y / fz_total))
+        else:
+            self._cop = np.full(2, np.nan)
+
+    def _read_contacts_loop(self) -> None:
+        """:meth:`_read_contacts` with MuJoCo's mj_contactForce, for any cone and condim."""
         m, d = self.model, self.data
         f6 = np.zeros(6)
         num = np.zeros(2)

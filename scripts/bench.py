@@ -1,0 +1,141 @@
+"""Benchmark the full closed loop against bare MuJoCo stepping of the same model.
+
+Runs one walking scenario (default ``scenarios/walk_section4_tracking.toml``: 1 kHz, IK
+every tick, the DCM tracking controller, ZMP realisation by the whole-body QP, recording
+on, into a temporary ``.rrd``) several times, and, in the same process and run, bare
+``mj_step`` of the same MuJoCo scene for the same number of ticks: the robot standing on
+the MJCF's own position servos at its ``stand`` keyframe (its feet in contact, as in the
+walk). Prints, for each, the median wall time over the repetitions, the real-time factor
+and the ratio loop / bare, and the share of a loop tick spent in each stage (the medians
+of the loop's own stage clocks, :data:`biped_dcm.loop.STAGES`). Figures only; it checks
+nothing and writes nothing that outlives it.
+
+Timed: the tick loop of :func:`biped_dcm.loop.run_scenario` (``RunLog.wall_time``), not
+the set-up before it (model loading, the initial weight shift) nor the recording's final
+flush after it; both are printed separately.
+
+The machine may be shared: quote the medians and ratios of one run of this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+from biped_dcm.loop import STAGES, n_ticks_for, run_scenario
+from biped_dcm.recording import NullRecorder, Recorder, standard_blueprint
+from biped_dcm.robot.model import load_mujoco
+from biped_dcm.scenario import load_scenario
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios/walk_section4_tracking.toml"
+STAGE_LABELS = {
+    "measure": "measure (state, DCM, contact phase)",
+    "controller": "controller (plan, eq. 17, clamp)",
+    "wbc": "ZMP realisation (WBC QP)",
+    "ik": "IK (eq. 39)",
+    "mujoco": "MuJoCo step (+ contacts, push)",
+    "recording": "recording (rows, events, flushes)",
+    "other": "other (loop, fall check, timers)",
+}
+
+
+def bare_mujoco(n_steps: int, dt: float) -> float:
+    """Wall time [s] of ``n_steps`` bare ``mj_step`` calls of the scene, standing."""
+    model, data = load_mujoco(scene=True)
+    model.opt.timestep = dt
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+    mujoco.mj_forward(model, data)
+    step = mujoco.mj_step
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        step(model, data)
+    wall = time.perf_counter() - t0
+    if data.ncon == 0:
+        raise RuntimeError("the bare model lost its foot contacts: not comparable")
+    return wall
+
+
+def run_loop(scenario, record: bool, folder: str, rep: int) -> tuple:
+    """One closed-loop run: (RunLog, set-up + close time [s] outside the tick loop)."""
+    n = n_ticks_for(scenario)
+    if record:
+        rrd = Path(folder) / f"bench-{rep}.rrd"
+        recorder = Recorder(rrd, n, scenario.sim.dt)
+        recorder.send_blueprint(standard_blueprint(extra_3d=scenario.backend == "mujoco"))
+    else:
+        recorder = NullRecorder(n, scenario.sim.dt)
+    t0 = time.perf_counter()
+    log = run_scenario(scenario, recorder)
+    total = time.perf_counter() - t0
+    if record:
+        rrd.unlink(missing_ok=True)
+    if log.fell or log.interrupted:
+        raise RuntimeError(f"the benchmark walk did not complete: {log.fall_reason}")
+    return log, total - log.wall_time
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
+    parser.add_argument("--repetitions", type=int, default=5, help="runs of each (median)")
+    parser.add_argument("--no-record", action="store_true", help="NullRecorder instead")
+    args = parser.parse_args(argv)
+    if args.repetitions < 1:
+        parser.error("--repetitions must be >= 1")
+
+    scenario = load_scenario(args.scenario)
+    dt = scenario.sim.dt
+    record = not args.no_record
+    loop_walls, bare_walls, outside, stages = [], [], [], {k: [] for k in STAGES}
+    ticks = None
+    with tempfile.TemporaryDirectory() as folder:
+        for rep in range(args.repetitions):
+            # Interleaved, so that both see the same share of a shared machine.
+            log, rest = run_loop(scenario, record, folder, rep)
+            ticks = log.ticks
+            loop_walls.append(log.wall_time)
+            outside.append(rest)
+            for k in STAGES:
+                stages[k].append(log.time_per_tick_us[k])
+            bare_walls.append(bare_mujoco(ticks, dt))
+
+    sim_time = ticks * dt
+    loop_wall = statistics.median(loop_walls)
+    bare_wall = statistics.median(bare_walls)
+    loop_tick = 1e6 * loop_wall / ticks
+    bare_tick = 1e6 * bare_wall / ticks
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"scenario      {scenario.name} ({scenario.backend}, {scenario.controller.kind})")
+    print(
+        f"ticks         {ticks} x {1e3 * dt:g} ms = {sim_time:.3f} s simulated; "
+        f"{args.repetitions} repetitions, medians; recording {'on' if record else 'off'}"
+    )
+    print(f"machine       {os.cpu_count()} cores, load average {load:.2f} at the end")
+    print()
+    print(f"{'':14s}{'wall [s]':>10s}{'per tick [us]':>15s}{'real time x':>13s}")
+    print(f"{'full loop':14s}{loop_wall:10.3f}{loop_tick:15.1f}{sim_time / loop_wall:13.1f}")
+    print(f"{'bare mj_step':14s}{bare_wall:10.3f}{bare_tick:15.1f}{sim_time / bare_wall:13.1f}")
+    print(f"ratio loop / bare tick: {loop_tick / bare_tick:.1f}")
+    print(
+        f"outside the tick loop (set-up, weight shift, final flush): "
+        f"{statistics.median(outside):.2f} s"
+    )
+    print()
+    med = {k: statistics.median(v) for k, v in stages.items()}
+    total = sum(med.values())
+    print(f"{'stage':38s}{'us/tick':>9s}{'share':>8s}")
+    for k in sorted(STAGES, key=lambda s: -med[s]):
+        print(f"{STAGE_LABELS[k]:38s}{med[k]:9.1f}{100 * med[k] / total:7.1f}%")
+    print(f"{'sum':38s}{total:9.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
