@@ -33,6 +33,7 @@ import pinocchio as pin
 from proxsuite import proxqp
 
 from biped_dcm.errors import BipedDCMError
+from biped_dcm.robot.active_set import ActiveSetQp
 from biped_dcm.robot.model import RobotModel
 from biped_dcm.support import SupportPolygon
 
@@ -192,7 +193,7 @@ class WholeBodyController:
         model, data, g = self.model, self.data, self.gains
         nv = self.nv
         ws = self._workspace(len(stance), swing is not None)
-        H, gvec, A, b, Hd, gd = ws.H, ws.g, ws.A, ws.b, ws.Hd, ws.gd
+        A, b, Hd, gd = ws.A, ws.b, ws.Hd, ws.gd  # Hd, gd: views into ws.H, ws.g
         J_task, t_task = ws.J_task, ws.t_task
 
         # One Pinocchio pass: M, nle, joint Jacobians, and the joint accelerations at
@@ -277,26 +278,14 @@ class WholeBodyController:
         np.multiply(corners[:, 0] - cx, FORCE_SCALE, out=A[6, nv + 2 :: 3])
         np.multiply(corners[:, 1] - cy, FORCE_SCALE, out=A[7, nv + 2 :: 3])
 
-        qp = ws.qp
-        if qp is None:
-            qp = ws.qp = _new_qp(ws)
-            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
-        else:
-            # C and the bounds are constant: only the cost and the equalities change.
-            qp.update(H=H, g=gvec, A=A, b=b)
-        qp.solve()
-        res = qp.results
-        if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            # A warm start from a very different contact state can mislead the solver's
-            # infeasibility detection: retry once from scratch before giving up.
-            qp = ws.qp = _new_qp(ws)
-            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
-            qp.solve()
-            res = qp.results
-            self.last_problem = tuple(x.copy() for x in (H, gvec, A, b, ws.C, ws.lo, ws.up))
-        if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            raise WbcError(f"whole-body QP not solved ({res.info.status}) with stance {stance}")
-        x = res.x
+        # The QP: exactly, on last tick's active friction constraints when they are still
+        # the optimum's (almost every tick), else proxsuite, warm-started from last tick.
+        out = ws.active.solve(Hd, gd, A, b)
+        if out is None:
+            out = self._proxsuite(ws, stance)
+            ws.active.learn(out[0])
+        ws.last = out
+        x = out[0]
         dv = x[:nv].copy()
         f = FORCE_SCALE * x[nv:]
         fz = f[2::3]
@@ -316,6 +305,31 @@ class WholeBodyController:
             cop=achieved,
             forces=f.reshape(-1, 3),
         )
+
+    def _proxsuite(self, ws: _Workspace, stance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The QP by proxsuite: ``(x, y, z)``; raises WbcError if it is not solved."""
+        H, gvec, A, b = ws.H, ws.g, ws.A, ws.b
+        qp = ws.qp
+        if qp is None:
+            qp = ws.qp = _new_qp(ws, proxqp.InitialGuess.WARM_START)
+            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
+        else:
+            # C and the bounds are constant: only the cost and the equalities change.
+            qp.update(H=H, g=gvec, A=A, b=b)
+        qp.solve(*ws.last)
+        res = qp.results
+        if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            # A warm start from a very different contact state can mislead the solver's
+            # infeasibility detection: retry once from scratch before giving up.
+            qp = ws.qp = _new_qp(ws, proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
+            qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
+            qp.solve()
+            res = qp.results
+            self.last_problem = tuple(x.copy() for x in (H, gvec, A, b, ws.C, ws.lo, ws.up))
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+        if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            raise WbcError(f"whole-body QP not solved ({res.info.status}) with stance {stance}")
+        return res.x.copy(), res.y.copy(), res.z.copy()
 
 
 class _Workspace:
@@ -359,12 +373,11 @@ class _Workspace:
                 block = np.zeros((3, 12))
                 block[:, 3 * c : 3 * c + 3] = pin.skew(r)
                 self.skew_map[3 * c + axis] = block.ravel()
-        # Friction pyramid, 4 rows per corner: |f_x|, |f_y| <= mu/sqrt(2) f_z; then one
-        # row per corner for f_z >= 0. (As rows of C rather than proxsuite's box
-        # constraints: a box spans every unknown, and the solver's iterations are cheaper
-        # without one; the problem is the same.)
+        # Friction pyramid, 4 rows per corner: |f_x|, |f_y| <= mu/sqrt(2) f_z (which
+        # implies f_z >= 0: no separate unilateral rows, nor proxsuite's box constraints,
+        # which would span every unknown).
         n_corners = 4 * n_feet
-        n_in = 5 * n_corners
+        n_in = 4 * n_corners
         self.C = np.zeros((n_in, n))
         mu = gains.friction / np.sqrt(2.0)
         for i in range(n_corners):
@@ -374,21 +387,21 @@ class _Workspace:
             self.C[r + 1, fx], self.C[r + 1, fz] = -1.0, -mu
             self.C[r + 2, fy], self.C[r + 2, fz] = 1.0, -mu
             self.C[r + 3, fy], self.C[r + 3, fz] = -1.0, -mu
-            self.C[4 * n_corners + i, fz] = 1.0
         self.lo = np.full(n_in, -1e20)
-        self.lo[4 * n_corners :] = 0.0
         self.up = np.zeros(n_in)
-        self.up[4 * n_corners :] = 1e20
+        self.active = ActiveSetQp(nv, n_corners, mu, gains.force_weight * FORCE_SCALE**2)
+        # Last solution and multipliers, proxsuite's warm start.
+        self.last = (np.zeros(n), np.zeros(8), np.zeros(n_in))
         self.JcT = np.zeros((nv, nf))
         self.corners = np.zeros((n_corners, 3))
         self.hull = _CornerHull(4 * n_feet)
         self.qp: proxqp.dense.QP | None = None
 
 
-def _new_qp(ws: _Workspace) -> proxqp.dense.QP:
+def _new_qp(ws: _Workspace, initial_guess: proxqp.InitialGuess) -> proxqp.dense.QP:
     qp = proxqp.dense.QP(ws.n, ws.A.shape[0], ws.C.shape[0])
     _configure(qp)
-    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    qp.settings.initial_guess = initial_guess
     return qp
 
 
@@ -460,4 +473,3 @@ def _configure(qp: proxqp.dense.QP) -> None:
     qp.settings.eps_dual_inf = 1e-12
     qp.settings.max_iter = 1000
     qp.settings.verbose = False
-    qp.settings.compute_timings = True
