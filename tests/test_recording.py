@@ -118,7 +118,7 @@ def test_body_pose_sampler_writes_world_poses_into_a_channel_row(mj_scene):
 
 
 def test_robot_view_imports_mujoco_but_not_rerun():
-    """mujoco_view feeds the recorder without importing rerun (only recording.py does)."""
+    """mujoco_view feeds the recorder without importing rerun (only biped_dcm.recording does)."""
     code = (
         "import sys\n"
         "import biped_dcm.backends.mujoco_view\n"
