@@ -1,0 +1,52 @@
+"""The package's boundaries: which modules may import which heavy library."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "biped_dcm"
+
+#: library -> the package paths (relative, as posix) allowed to import it.
+ALLOWED = {
+    "rerun": ("recording/",),
+    "mujoco": ("robot/model.py", "backends/mujoco.py", "backends/mujoco_view.py"),
+    # The MuJoCo backend hands Pinocchio poses (pin.SE3) to the IK in robot/.
+    "pinocchio": ("robot/", "backends/mujoco.py"),
+    "proxsuite": ("robot/wbc.py",),
+}
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module.split(".")[0])
+    return found
+
+
+def test_heavy_libraries_stay_behind_their_boundaries():
+    """rerun only in recording/, mujoco and pinocchio only in the robot and its backend."""
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        for lib in _imports(path) & set(ALLOWED):
+            if not rel.startswith(ALLOWED[lib]):
+                offenders.append(f"{rel} imports {lib}")
+    assert not offenders, offenders
+
+
+def test_the_method_modules_are_numpy_only():
+    """The paper's math (LIP, planner, controllers, support, swing, gait) imports no simulator."""
+    for name in ("lip", "planner", "controllers", "support", "swing", "gait"):
+        libs = _imports(PACKAGE / f"{name}.py")
+        assert not libs & {"mujoco", "pinocchio", "rerun", "proxsuite"}, name
+
+
+def test_the_loop_and_cli_know_no_simulator():
+    """The closed loop and the CLI import no simulator library at module level."""
+    for name in ("loop.py", "cli.py", "results.py", "scenario.py"):
+        assert not _imports(PACKAGE / name) & {"mujoco", "pinocchio", "proxsuite"}, name
