@@ -215,6 +215,36 @@ class _Plots:
         self.done = upto
 
 
+class _FastClamp:
+    """``polygon.clamp(p, margin)`` with the common case in plain floats.
+
+    A command inside every edge of the polygon moved in by the margin, with 1e-7 m to
+    spare, is returned as is, as :meth:`SupportPolygon.clamp` would (the spare room
+    covers rounding and leaves the shrunk polygon a disc, so it is not empty); anything
+    else is left to :meth:`SupportPolygon.clamp`.
+    """
+
+    _SLACK = 1e-7  # [m]
+
+    def __init__(self, margin: float) -> None:
+        self.margin = margin
+        self.polygon = None
+        self.edges: list[tuple[float, float, float]] = []
+
+    def __call__(self, polygon, p: np.ndarray) -> tuple[np.ndarray, bool]:
+        if polygon is not self.polygon:
+            limits = (polygon.offsets - (self.margin + self._SLACK)).tolist()
+            normals = polygon.normals.tolist()
+            self.edges = [(nx, ny, c) for (nx, ny), c in zip(normals, limits, strict=True)]
+            self.polygon = polygon
+        px, py = float(p[0]), float(p[1])
+        for nx, ny, c in self.edges:
+            if not nx * px + ny * py <= c:  # also NaN: SupportPolygon raises
+                res = polygon.clamp(p, self.margin)
+                return res.zmp, res.saturated
+        return np.array((px, py)), False
+
+
 def run_scenario(
     scenario: Scenario,
     recorder,
@@ -279,6 +309,7 @@ def run_scenario(
     record_rows = table[:, _COLUMNS["dcm_measured"].start :]
     saturated = log.saturated
     backend_record = backend.record
+    clamp_fast = _FastClamp(margin)
     # Stage clocks [s]: measure, controller, advance, recording, whole ticks.
     clock = time.perf_counter
     t_measure = t_control = t_advance = t_record = 0.0
@@ -294,9 +325,7 @@ def run_scenario(
             ref = reference(t)
             wanted = controller.zmp(t, m.dcm, plan)
             if clamp:
-                polygon = backend.support_polygon()
-                res = polygon.clamp(wanted, margin)
-                zmp, sat = res.zmp, res.saturated
+                zmp, sat = clamp_fast(backend.support_polygon(), wanted)
             else:
                 zmp, sat = wanted, False
             force = pushes.force(t)

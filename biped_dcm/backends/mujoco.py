@@ -259,8 +259,6 @@ class MujocoBackend:
     def _control(self, zmp, push_force, stance, t) -> None:
         """IK -> whole-body QP -> motors -> one MuJoCo step (plus the CoP it produced)."""
         m, d, robot = self.model, self.data, self.robot
-        q = robot.qpos_mj_to_pin(d.qpos)
-        v = robot.qvel_mj_to_pin(d.qvel, d.qpos)
         com_now = d.subtree_com[self.pelvis]
         step = None
         if stance is None:
@@ -311,7 +309,9 @@ class MujocoBackend:
         self._v_ref = v_ref
         t1 = time.perf_counter()
 
-        # --- joint level: whole-body QP with the CoP equality
+        # --- joint level: whole-body QP with the CoP equality, at the measured state
+        q = robot.qpos_mj_to_pin(d.qpos)
+        v = robot.qvel_mj_to_pin(d.qvel, d.qpos)
         sol = self.wbc.solve(q, v, q_ref, v_ref, self._zero_v, stance, zmp, swing_task)
         d.ctrl[:] = sol.tau
         t2 = time.perf_counter()
@@ -449,14 +449,15 @@ class MujocoBackend:
 
     def fall_reason(self) -> str | None:
         d = self.data
-        z = d.xpos[self.pelvis, 2]
+        heights = d.xpos[:, 2].tolist()
+        z = heights[self.pelvis]
         if z < PELVIS_MIN_HEIGHT:
             return f"pelvis at {z:.3f} m, below {PELVIS_MIN_HEIGHT} m"
-        tilt = math.acos(max(-1.0, min(1.0, d.xmat[self.pelvis, 8])))
+        tilt = math.acos(max(-1.0, min(1.0, float(d.xmat[self.pelvis, 8]))))
         if tilt > TRUNK_MAX_TILT:
             return f"trunk tilted {tilt:.2f} rad (more than {TRUNK_MAX_TILT} rad)"
         for b in self._low_bodies:
-            if d.xpos[b, 2] < LOW_BODY_HEIGHT:
+            if heights[b] < LOW_BODY_HEIGHT:
                 return f"{self.model.body(b).name} on the floor"
         return None
 
@@ -472,6 +473,9 @@ class MujocoBackend:
         )
         names = list(self.robot.joint_names)
         self._ch_q = recorder.channel("plots/joints/angle", 12, names=names)
+        adr = self.robot.mj_qpos_adr
+        contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
+        self._qpos_joints = slice(adr[0], adr[0] + len(adr)) if contiguous else adr
         self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
         self._ch_fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
         self._ch_com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
@@ -480,7 +484,7 @@ class MujocoBackend:
         d = self.data
         if tick % DRAW_EVERY == 0:
             self._sampler.sample(d, self._ch_poses[tick])
-        self._ch_q[tick] = d.qpos[self.robot.mj_qpos_adr]
+        self._ch_q[tick] = d.qpos[self._qpos_joints]
         self._ch_tau[tick] = d.ctrl
         self._ch_fz[tick] = self._foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]

@@ -78,6 +78,7 @@ _OTHER = {"left": "right", "right": "left"}
 #: Names of the four residuals (the ``target`` of an IKError), in residual-vector order.
 TARGETS = ("base_rotation", "com", "swing_sole", "swing_sole_rotation")
 _UNITS = ("rad", "m", "m", "rad")
+_TRIPLES = (0, 3, 6, 9)  # where each residual's three components start
 
 
 @dataclass(frozen=True)
@@ -331,6 +332,7 @@ class WholeBodyIK:
         self._names = {s: LEG_JOINTS[s] + LEG_JOINTS[_OTHER[s]] for s in SIDES}
         self._tol = np.array((rotation_tolerance, tolerance, tolerance, rotation_tolerance))
         self._tol2 = np.square(self._tol)
+        self._tol2_list = self._tol2.tolist()
         self._q = pin.neutral(model)  # base at the identity; joints written in place
         self._last = None  # (stance, joints bytes, _in_base result) of the last evaluation
 
@@ -347,8 +349,8 @@ class WholeBodyIK:
             joints: ``(12,)`` [limb 1, limb 2] joint angles [rad].
 
         Returns:
-            ``(k, R1, R2)``: :class:`LimbKinematics` in the pelvis frame and the sole
-            orientations (3, 3) in the pelvis frame.
+            ``(k, R1, R2, points)``: :class:`LimbKinematics` in the pelvis frame, the sole
+            orientations (3, 3) in the pelvis frame, and ``[com; r2]`` (2, 3).
         """
         key = joints.tobytes()
         if self._last is not None and self._last[0] == stance and self._last[1] == key:
@@ -372,7 +374,9 @@ class WholeBodyIK:
             Jc1=Jc[:, s1],
             Jc2=Jc[:, s2],
         )
-        result = (k, M1.rotation.copy(), M2.rotation.copy())
+        # The two positions the residual compares, as rows: COM, swing sole.
+        points = np.array((k.com, k.r2))
+        result = (k, M1.rotation.copy(), M2.rotation.copy(), points)
         self._last = (stance, key, result)
         return result
 
@@ -387,7 +391,7 @@ class WholeBodyIK:
         base = pin.XYZQUATToSE3(q[:7])
         R, p = base.rotation.copy(), base.translation.copy()
         joints = np.concatenate((q[self._sq[stance]], q[self._sq[_OTHER[stance]]]))
-        k, _, _ = self._in_base(joints, stance)
+        k = self._in_base(joints, stance)[0]
 
         def rot6(J: np.ndarray) -> np.ndarray:
             return np.vstack((R @ J[:3], R @ J[3:]))
@@ -473,8 +477,7 @@ class WholeBodyIK:
             stance_rotation.T,
             stance_position,
             base_rotation,
-            com,
-            swing_position,
+            np.array((com, swing_position)),  # (2, 3): the two position references
             swing_rotation,
         )
 
@@ -483,8 +486,10 @@ class WholeBodyIK:
         history = [norm]
         iterations = 0
         while True:
-            errors2 = np.square(e).reshape(4, 3).sum(axis=1)
-            if (errors2 < self._tol2).all():
+            # Squared norms of the four residuals, in plain floats (a 12-vector).
+            x = e.tolist()
+            errors2 = [x[i] * x[i] + x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] for i in _TRIPLES]
+            if all(err2 < tol2 for err2, tol2 in zip(errors2, self._tol2_list, strict=True)):
                 return self._result(joints, stance, base, errors2, iterations, history)
             errors = np.sqrt(errors2)
             if iterations == self.max_iterations:
@@ -511,21 +516,21 @@ class WholeBodyIK:
 
     def _evaluate(self, joints: np.ndarray, stance: str, ref: tuple):
         """Kinematics (pelvis frame), residual ``[e_o, dc, dx2]`` (pelvis frame), base pose."""
-        R1t_T, p1t, Ro_ref, c_ref, p2_ref, R2_ref = ref
-        k, R1, R2 = self._in_base(joints, stance)
+        R1t_T, p1t, Ro_ref, points_ref, R2_ref = ref
+        k, R1, R2, points = self._in_base(joints, stance)
         Ro_T = R1 @ R1t_T  # R_o^T, with R_o = R1_ref (R1^o)^T
         p_o = p1t - Ro_T.T @ k.r1
         e = np.empty(12)
         # World residuals rotated into the pelvis frame: R^T log(A) = log(R^T A R).
-        e[0:3] = pin.log3(Ro_T @ Ro_ref)
-        e[3:6] = Ro_T @ (c_ref - p_o) - k.com
-        e[6:9] = Ro_T @ (p2_ref - p_o) - k.r2
+        e[0:3] = pin.log3(Ro_T if Ro_ref is _IDENTITY3 else Ro_T @ Ro_ref)
+        # COM and swing sole position together: rows R_o^T (x_ref - p_o) - x.
+        e[3:9].reshape(2, 3)[:] = (points_ref - p_o) @ Ro_T.T - points
         e[9:12] = pin.log3(Ro_T @ R2_ref @ R2.T)
         return k, e, (Ro_T, p_o)
 
     def _result(self, joints, stance, base, errors2, iterations, history) -> IKResult:
         Ro_T, p_o = base
-        errors = np.sqrt(errors2)
+        errors = [math.sqrt(err2) for err2 in errors2]
         q = self._q.copy()
         q[0:3] = p_o
         q[3:7] = pin.Quaternion(Ro_T.T).coeffs()
