@@ -255,8 +255,7 @@ class WholeBodyController:
             np.matmul(J.T, G, out=JcT[:, 12 * k : 12 * k + 12])
         Js = ws.J_scaled
         np.multiply(J_task, ws.sqrt_w, out=Js)
-        Hd[:] = diag_w
-        Hd += Js.T @ Js
+        np.add(diag_w, Js.T @ Js, out=Hd)
         gd -= Js.T @ (ws.sqrt_w[:, 0] * t_task)
 
         # Floating-base dynamics M_b dv + h_b = (J_c^T f)_b, forces in FORCE_SCALE units.
