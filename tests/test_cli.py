@@ -182,3 +182,14 @@ def test_check_table_and_junit(tmp_path, capsys):
     assert suite.get("tests") == "2" and suite.get("failures") == "1"
     (d / "b.toml").unlink()
     assert main(["check", str(d), "--jobs", "1"]) == 0
+
+
+def test_unknown_push_body_on_the_robot_exits_2(tmp_path, capsys):
+    """A push on a body the robot does not have: exit 2 naming the key and the bodies."""
+    text = GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
+        "omega = 4.427", "com_height = 0.57"
+    ) + "\n[[push]]\nstart = 0.5\nduration = 0.1\nforce = [10.0, 0.0]\nbody = \"nose\"\n"
+    path = _write(tmp_path, text)
+    assert main(["run", str(path), "--no-rrd", "--json", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "push[0].body" in err and "'nose'" in err and "pelvis" in err

@@ -419,12 +419,6 @@ def test_two_step_walk_lands_each_sole_within_10_mm_of_its_footprint(walk):
         assert np.linalg.norm(rows[-1].sole[side][:2] - xy) < 0.010, side
 
 
-@pytest.mark.xfail(
-    reason="MujocoBackend._update_contacts records a touch-down only while a step runs "
-    "(step is not None): the last swing lands at the plan's end, when the schedule has no "
-    "step, so the final landing is missing from touchdowns and touchdown_error_max",
-    strict=True,
-)
 def test_every_swing_touchdown_is_in_the_metric(walk):
     """backend.touchdowns holds one landing per step, the swing foot on its target, so that
     touchdown_error_max covers every landing."""

@@ -32,7 +32,7 @@ import pinocchio as pin
 
 from biped_dcm.backends.base import Measurement
 from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
-from biped_dcm.errors import BipedDCMError
+from biped_dcm.errors import ScenarioError
 from biped_dcm.gait import GaitSchedule, StepContacts, gait_schedule, other
 from biped_dcm.planner import DcmPlan
 from biped_dcm.robot.ik import IKTargets, WholeBodyIK
@@ -86,13 +86,13 @@ class MujocoBackend:
         self.pelvis = m.body("pelvis").id
         self._low_bodies = [m.body(f"{s}_{b}").id for s in SIDES for b in ("shank", "thigh")]
         self._push_bodies = {}
-        for p in scenario.pushes:
+        for i, p in enumerate(scenario.pushes):
             if p.body is not None:
                 bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
                 if bid < 0:
-                    raise BipedDCMError(
-                        f"{scenario.path}: push.body: no body {p.body!r} in the robot; "
-                        "bodies: " + ", ".join(m.body(i).name for i in range(1, m.nbody))
+                    raise ScenarioError(
+                        scenario.path, f"push[{i}].body", f"no body {p.body!r} in the robot; "
+                        "bodies: " + ", ".join(m.body(j).name for j in range(1, m.nbody))
                     )
                 self._push_bodies[p.body] = bid
 
@@ -364,12 +364,20 @@ class MujocoBackend:
             if now and not self._in_contact[side]:
                 pose = self._sole_pose(side)
                 self._land(side, pose)
-                if step is not None and t >= 0:
-                    planned = step.swing_to if side == step.swing else step.support_xy
+                if t >= 0:
+                    # Early touch-down: the swing foot of the running step. At a step
+                    # switch: the new support foot, i.e. the previous step's swing. After
+                    # the plan: the last swing, landing beside the last footprint.
+                    if step is None:
+                        index, planned = len(self.gait.steps) - 1, self.gait.final_feet[side]
+                    elif side == step.swing:
+                        index, planned = step.index, step.swing_to
+                    else:
+                        index, planned = step.index - 1, step.support_xy
                     self._touchdown_errors.append(
                         float(np.linalg.norm(pose.translation[:2] - planned))
                     )
-                    self.touchdowns.append((t, side, step.index, pose.translation.copy(), planned))
+                    self.touchdowns.append((t, side, index, pose.translation.copy(), planned))
             self._in_contact[side] = now
 
     def _apply_push(self, force_xy: np.ndarray, t: float) -> None:
