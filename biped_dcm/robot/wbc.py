@@ -1,12 +1,12 @@
 """Whole-body inverse dynamics: joint setpoints -> torques that put the CoP at the command.
 
-One small QP a tick (proxsuite, from the Pinocchio team), with the generalized
-acceleration ``dv`` (18,) and one 3D force per sole corner as unknowns:
+One small QP a tick, with the generalized acceleration ``dv`` (18,) and one 3D force
+per sole corner as unknowns:
 
     min  || dv - dv_des ||^2_W  +  w_c || J_s dv + dJ_s v + k_c J_s v ||^2  +  w_f || f ||^2
     s.t. M_b dv + h_b = (J_c^T f)_b                 floating-base dynamics (6 rows)
          sum_i f_z,i (p_i - p_cmd) = 0              the CoP is the commanded ZMP (2 rows)
-         |f_x,i|, |f_y,i| <= mu/sqrt(2) f_z,i,  f_z,i >= 0    friction pyramid, unilateral
+         |f_x,i|, |f_y,i| <= mu/sqrt(2) f_z,i      friction pyramid (hence f_z,i >= 0)
 
 The stance soles' "do not move" is a heavily weighted cost (w_c), not an equality: at a
 touch-down the landing foot still rocks, and a hard zero-acceleration constraint
@@ -21,6 +21,12 @@ applies, so that MuJoCo's motors reproduce the QP's motion.
 Because the CoP is a hard equality and the contact forces are unilateral and inside
 friction cones, the ZMP the feet are asked for is always one they can realise: the
 command must already lie inside the support polygon (the loop clamps it).
+
+Solving it: on last tick's active friction constraints, exactly, by one KKT system
+whose solution is accepted only if it is the optimum
+(:mod:`biped_dcm.robot.active_set`; ~98 % of the ticks of a walk); otherwise by
+proxsuite (from the Pinocchio team), warm-started from last tick's solution. The
+matrices are preallocated per contact state, their constant parts filled once.
 """
 
 from __future__ import annotations
