@@ -289,6 +289,12 @@ class WholeBodyController:
         if out is None:
             out = self._proxsuite(ws, stance)
             ws.active.learn(out[0])
+            # Re-solve exactly on the active set proxsuite found: the result then depends
+            # only on that (discrete) set, not on proxsuite's last bits, which vary from
+            # run to run with memory layout: runs become reproducible.
+            exact = ws.active.solve(Hd, gd, A, b)
+            if exact is not None:
+                out = exact
         ws.last = out
         x = out[0]
         dv = x[:nv].copy()
