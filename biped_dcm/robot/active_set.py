@@ -27,7 +27,8 @@ then runs its general solver and hands its solution to :meth:`ActiveSetQp.learn`
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
+
+from biped_dcm.robot.linalg import dgesv
 
 #: Tolerance of the optimality checks (QP units: accelerations, forces / FORCE_SCALE).
 TOLERANCE = 1e-9
@@ -133,7 +134,7 @@ class ActiveSetQp:
         K[m : m + 8, :m] = Ac
         np.negative(g_dv, out=rhs[:nv])
         rhs[m : m + 8] = b
-        _, _, sol, info = lapack.dgesv(K, rhs)
+        _, sol, info = dgesv(K, rhs)
         if info != 0:
             return None, None
         x = np.zeros(self.n)

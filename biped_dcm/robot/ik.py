@@ -59,6 +59,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from biped_dcm.errors import IKError
+from biped_dcm.robot.linalg import dgesv
 from biped_dcm.robot.model import LEG_JOINTS, SIDES, RobotModel
 
 __all__ = [
@@ -208,7 +209,7 @@ def damped_solve(A: np.ndarray, B: np.ndarray, threshold: float, max_damping: fl
             damps unless ``A`` is exactly singular.
         max_damping: ``l`` at a singular ``A`` (units of ``A``).
     """
-    lu, _, x, info = lapack.dgesv(A, B)
+    lu, x, info = dgesv(A, B)
     if info == 0:
         s = lapack.dgecon(lu, 1.0, norm="1")[0] if threshold > 0.0 else math.inf
         if s >= threshold:  # then x is finite: A and B are
@@ -217,7 +218,7 @@ def damped_solve(A: np.ndarray, B: np.ndarray, threshold: float, max_damping: fl
     else:
         ratio = 0.0
     lam2 = max(max_damping * max_damping * (1.0 - ratio * ratio), 1e-12)
-    return A.T @ np.linalg.solve(A @ A.T + lam2 * np.eye(A.shape[0]), B)
+    return A.T @ dgesv(A @ A.T + lam2 * np.eye(A.shape[0]), B)[1]
 
 
 def eq39_step(
