@@ -19,6 +19,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from biped_dcm.checks import finite_scalar as _finite
 from biped_dcm.planner import DcmPlan
 
 CONTROLLER_KINDS = ("open_loop", "end_of_step", "tracking")
@@ -235,13 +236,3 @@ def make_controller(kind: str, **params: float) -> ZmpController:
             f"it takes: {', '.join(accepted) if accepted else 'no parameters'}"
         )
     return cls(**params)
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from biped_dcm.checks import finite_point, finite_scalar
 from biped_dcm.errors import PlanError
 
 PHASES = ("single", "double", "final")
@@ -112,26 +113,12 @@ class PlanSegment:
 
 def _as_point(value: object, name: str) -> np.ndarray:
     """A finite (2,) float array, or PlanError."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise PlanError(f"{name} must be a horizontal point (x, y) [m], got {value!r}") from exc
-    if arr.shape != (2,):
-        raise PlanError(f"{name} must have shape (2,) (x, y) [m], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise PlanError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    return finite_point(value, name, (2,), "a horizontal point (x, y) [m]", PlanError)
 
 
 def _as_scalar(value: object, name: str) -> float:
     """A finite float, or PlanError."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise PlanError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise PlanError(f"{name} must be finite, got {x}")
-    return x
+    return finite_scalar(value, name, PlanError)
 
 
 class DcmPlan:

@@ -18,11 +18,13 @@ velocity, not the acceleration, at its ends).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+
+from biped_dcm.checks import finite_point
+from biped_dcm.checks import finite_scalar as _finite
 
 
 class SwingSample(NamedTuple):
@@ -144,22 +146,4 @@ class SwingTrajectory:
 
 
 def _as_position(value: object, name: str) -> np.ndarray:
-    try:
-        p = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a (3,) position [m], got {value!r}") from exc
-    if p.shape != (3,):
-        raise ValueError(f"{name} must have shape (3,) [m], got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise ValueError(f"{name} must be finite, got {p.tolist()}")
-    return p
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x
+    return finite_point(value, name, (3,), "a (3,) position [m]")
