@@ -36,12 +36,8 @@ def omega_from_com_height(com_height: float, gravity: float = GRAVITY) -> float:
     Raises:
         ValueError: if ``com_height`` or ``gravity`` is not a positive finite number.
     """
-    z = float(com_height)
-    g = float(gravity)
-    if not (math.isfinite(z) and z > 0.0):
-        raise ValueError(f"com_height must be a positive finite number [m], got {com_height!r}")
-    if not (math.isfinite(g) and g > 0.0):
-        raise ValueError(f"gravity must be a positive finite number [m/s^2], got {gravity!r}")
+    z = _positive(com_height, "com_height", "m")
+    g = _positive(gravity, "gravity", "m/s^2")
     return math.sqrt(g / z)
 
 
@@ -58,13 +54,16 @@ def com_height_from_omega(omega: float, gravity: float = GRAVITY) -> float:
     Raises:
         ValueError: if ``omega`` or ``gravity`` is not a positive finite number.
     """
-    w = float(omega)
-    g = float(gravity)
-    if not (math.isfinite(w) and w > 0.0):
-        raise ValueError(f"omega must be a positive finite number [1/s], got {omega!r}")
-    if not (math.isfinite(g) and g > 0.0):
-        raise ValueError(f"gravity must be a positive finite number [m/s^2], got {gravity!r}")
+    w = _positive(omega, "omega", "1/s")
+    g = _positive(gravity, "gravity", "m/s^2")
     return g / (w * w)
+
+
+def _positive(value: float, name: str, unit: str) -> float:
+    x = float(value)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}")
+    return x
 
 
 def dcm_from_com(com: np.ndarray, com_vel: np.ndarray, omega: float) -> np.ndarray:

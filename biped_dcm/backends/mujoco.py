@@ -91,8 +91,10 @@ class MujocoBackend:
                 bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
                 if bid < 0:
                     raise ScenarioError(
-                        scenario.path, f"push[{i}].body", f"no body {p.body!r} in the robot; "
-                        "bodies: " + ", ".join(m.body(j).name for j in range(1, m.nbody))
+                        scenario.path,
+                        f"push[{i}].body",
+                        f"no body {p.body!r} in the robot; "
+                        "bodies: " + ", ".join(m.body(j).name for j in range(1, m.nbody)),
                     )
                 self._push_bodies[p.body] = bid
 
@@ -120,11 +122,9 @@ class MujocoBackend:
         # Metrics accumulated every tick.
         self._ss_sq_err = 0.0
         self._ss_sq_lip = 0.0
-        self._zmp_feet = np.full(2, np.nan)
         self._ss_ticks = 0
         self._ik_residual_max = 0.0
         self._ik_iter_max = 0
-        self._touchdown_errors: list[float] = []
         self.touchdowns: list[tuple] = []
         self._timing = {"ik": 0.0, "wbc": 0.0, "mujoco": 0.0}
         self._touched_step = -1
@@ -182,7 +182,6 @@ class MujocoBackend:
             zmp = target - target_vel / self.omega + 3.0 * (xi - target)
             zmp = polygon.clamp(zmp, 0.01).zmp
             self._control(zmp, np.zeros(2), stance=("left", "right"), t=-1.0)
-        self._q_ref_prev = None
 
     # ------------------------------------------------------------------ helpers
     def _sole_pose(self, side: str) -> pin.SE3:
@@ -326,7 +325,6 @@ class MujocoBackend:
 
         mujoco.mj_step2(m, d)
         self._read_contacts()
-        self._zmp_feet = sol.cop
         if t >= 0 and len(stance) == 1 and not math.isnan(self._cop[0]):
             cop, feet = self._cop.tolist(), sol.cop.tolist()
             ex, ey = cop[0] - feet[0], cop[1] - feet[1]
@@ -374,9 +372,6 @@ class MujocoBackend:
                         index, planned = step.index, step.swing_to
                     else:
                         index, planned = step.index - 1, step.support_xy
-                    self._touchdown_errors.append(
-                        float(np.linalg.norm(pose.translation[:2] - planned))
-                    )
                     self.touchdowns.append((t, side, index, pose.translation.copy(), planned))
             self._in_contact[side] = now
 
@@ -504,7 +499,10 @@ class MujocoBackend:
             "lip_zmp_cop_rms": math.sqrt(self._ss_sq_lip / self._ss_ticks)
             if self._ss_ticks
             else None,
-            "touchdown_error_max": max(self._touchdown_errors) if self._touchdown_errors else None,
+            "touchdown_error_max": max(
+                (float(np.linalg.norm(p[:2] - planned)) for *_, p, planned in self.touchdowns),
+                default=None,
+            ),
             "ik_residual_max": self._ik_residual_max,
             "ik_iterations_max": self._ik_iter_max,
             "time_per_tick_us": {k: 1e6 * v / n for k, v in self._timing.items()},

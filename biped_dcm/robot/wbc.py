@@ -336,7 +336,6 @@ class WholeBodyController:
             qp.init(H, gvec, A, b, ws.C, ws.lo, ws.up)
             qp.solve()
             res = qp.results
-            self.last_problem = tuple(x.copy() for x in (H, gvec, A, b, ws.C, ws.lo, ws.up))
             qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
         if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             raise WbcError(f"whole-body QP not solved ({res.info.status}) with stance {stance}")
