@@ -14,6 +14,9 @@ ALLOWED = {
     # The MuJoCo backend hands Pinocchio poses (pin.SE3) to the IK in robot/.
     "pinocchio": ("robot/", "backends/mujoco.py"),
     "proxsuite": ("robot/wbc.py",),
+    "quadprog": ("robot/",),
+    # Compiled kernels of the 1 kHz loop (IK step, whole-body QP) live beside their users.
+    "numba": ("robot/",),
 }
 
 
