@@ -103,10 +103,12 @@ class SwingTrajectory:
         )
         self.vertical = CubicSpline([0.0, 0.5 * d, d], [p0[2], self.apex_height, p1[2]],
                                     bc_type="clamped")  # fmt: skip
-        # Piecewise-polynomial coefficients for cheap evaluation at 1 kHz:
-        # horizontal (4, 1, 2) over one interval, vertical (4, 2) over two.
-        self._ch = self.horizontal.c[:, 0, :].copy()
-        self._cv = self.vertical.c.copy()
+        # Piecewise-polynomial coefficients for cheap evaluation at 1 kHz, as plain floats
+        # (a handful of scalar products: several times faster than numpy's):
+        # horizontal (4 coefficients x 2 axes) over one interval, vertical (4) over two.
+        self._ch = [tuple(row) for row in self.horizontal.c[:, 0, :].T.tolist()]
+        self._cv = [tuple(col) for col in self.vertical.c.T.tolist()]
+        self._end_xy = tuple(p1[:2].tolist())
         self._half = 0.5 * d
 
     def sample(self, t: float) -> SwingSample:
@@ -116,27 +118,26 @@ class SwingTrajectory:
             return SwingSample(self.start.copy(), np.zeros(3), np.zeros(3))
         if tau >= self.duration:
             return SwingSample(self.end.copy(), np.zeros(3), np.zeros(3))
-        a, b, c, e = self._ch  # each (2,): a s^3 + b s^2 + c s + e
         s = tau
-        if s >= self._h_end:  # horizontal motion done: hold (velocity 0, acceleration 0)
-            a, b, c, e = 0.0 * a, 0.0 * b, 0.0 * c, self.end[:2]
+        pos, vel, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        for axis in (0, 1):
+            if s >= self._h_end:  # horizontal motion done: hold (velocity 0, acceleration 0)
+                pos[axis] = self._end_xy[axis]
+                continue
+            a, b, c, e = self._ch[axis]  # a s^3 + b s^2 + c s + e
+            pos[axis] = ((a * s + b) * s + c) * s + e
+            vel[axis] = (3.0 * a * s + 2.0 * b) * s + c
+            acc[axis] = 6.0 * a * s + 2.0 * b
         if tau < self._half:
-            av, bv, cv, ev = self._cv[:, 0]
+            a, b, c, e = self._cv[0]
             u = tau
         else:
-            av, bv, cv, ev = self._cv[:, 1]
+            a, b, c, e = self._cv[1]
             u = tau - self._half
-        xy = ((a * s + b) * s + c) * s + e
-        vxy = (3.0 * a * s + 2.0 * b) * s + c
-        axy = 6.0 * a * s + 2.0 * b
-        z = ((av * u + bv) * u + cv) * u + ev
-        vz = (3.0 * av * u + 2.0 * bv) * u + cv
-        az = 6.0 * av * u + 2.0 * bv
-        return SwingSample(
-            np.array((xy[0], xy[1], z)),
-            np.array((vxy[0], vxy[1], vz)),
-            np.array((axy[0], axy[1], az)),
-        )
+        pos[2] = ((a * u + b) * u + c) * u + e
+        vel[2] = (3.0 * a * u + 2.0 * b) * u + c
+        acc[2] = 6.0 * a * u + 2.0 * b
+        return SwingSample(np.array(pos), np.array(vel), np.array(acc))
 
     def __repr__(self) -> str:
         return (

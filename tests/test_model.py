@@ -19,6 +19,7 @@ from biped_dcm.robot.model import (
     STAND_KEYFRAME,
     ModelFileError,
     RobotModel,
+    StateConverter,
     find_mjcf_dir,
 )
 
@@ -418,3 +419,15 @@ def test_sole_pose_rejects_unknown_side(robot: RobotModel):
     """sole_pose with a side other than left/right raises KeyError."""
     with pytest.raises(KeyError):
         robot.sole_pose(robot.q_stand, "middle")  # type: ignore[arg-type]
+
+
+def test_state_converter_matches_the_maps(robot: RobotModel, mj_scene: mujoco.MjModel):
+    """The loop's preallocated converter gives the maps' (q, v), non-unit quaternions too."""
+    convert = StateConverter(robot)
+    rng = np.random.default_rng(8)
+    for qpos, qvel in random_states(mj_scene, seed=8):
+        qpos = qpos.copy()
+        qpos[3:7] *= rng.uniform(0.5, 2.0)  # MuJoCo's integrator drifts off the unit sphere
+        q, v = convert(qpos, qvel)
+        np.testing.assert_allclose(q, robot.qpos_mj_to_pin(qpos), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(v, robot.qvel_mj_to_pin(qvel, qpos), rtol=0, atol=1e-12)

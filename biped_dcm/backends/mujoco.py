@@ -36,7 +36,7 @@ from biped_dcm.errors import ScenarioError
 from biped_dcm.gait import GaitSchedule, StepContacts, gait_schedule, other
 from biped_dcm.planner import DcmPlan
 from biped_dcm.robot.ik import IKTargets, WholeBodyIK
-from biped_dcm.robot.model import SIDES, load_mujoco, robot_model
+from biped_dcm.robot.model import SIDES, StateConverter, load_mujoco, robot_model
 from biped_dcm.robot.wbc import SwingTask, WbcGains, WholeBodyController
 from biped_dcm.scenario import Scenario
 from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
@@ -64,6 +64,7 @@ class MujocoBackend:
         self.omega = plan.omega
         self.com_height = scenario.model.com_height
         self.robot = robot_model()
+        self._to_pin = StateConverter(self.robot)
         rs = scenario.robot
         self.model, self.data = load_mujoco(scene=True)
         m = self.model
@@ -309,8 +310,7 @@ class MujocoBackend:
         t1 = time.perf_counter()
 
         # --- joint level: whole-body QP with the CoP equality, at the measured state
-        q = robot.qpos_mj_to_pin(d.qpos)
-        v = robot.qvel_mj_to_pin(d.qvel, d.qpos)
+        q, v = self._to_pin(d.qpos, d.qvel)
         sol = self.wbc.solve(q, v, q_ref, v_ref, self._zero_v, stance, zmp, swing_task)
         d.ctrl[:] = sol.tau
         t2 = time.perf_counter()

@@ -333,6 +333,58 @@ class RobotModel:
         return pin.updateFramePlacement(self.pin_model, self.pin_data, frame_id).copy()
 
 
+class StateConverter:
+    """MuJoCo ``(qpos, qvel)`` -> Pinocchio ``(q, v)`` every tick, into preallocated arrays.
+
+    The same conversion as :meth:`RobotModel.qpos_mj_to_pin` and
+    :meth:`RobotModel.qvel_mj_to_pin` (quaternion normalised, base linear velocity rotated
+    into the pelvis frame) without their per-call allocations: the 1 kHz loop's version.
+    The arrays returned are overwritten by the next call: copy what must outlive a tick.
+
+    Args:
+        robot: the model whose index maps are used.
+    """
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.q = np.zeros(robot.pin_model.nq)
+        self.v = np.zeros(robot.pin_model.nv)
+        self._quat = np.zeros(4)
+        self._conj = np.zeros(4)
+        self._lin = np.zeros(3)
+        qa, qi = robot.mj_qpos_adr, robot.pin_idx_q
+        va, vi = robot.mj_qvel_adr, robot.pin_idx_v
+        # This model's joints share one order in both (checked, not assumed).
+        self._same_order = (
+            np.array_equal(qa, qi)
+            and np.array_equal(qa, np.arange(7, 7 + len(qa)))
+            and np.array_equal(va, vi)
+            and np.array_equal(va, np.arange(6, 6 + len(va)))
+        )
+        self._maps = (qa, qi, va, vi)
+
+    def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(q (19,), v (18,))`` of MuJoCo's ``qpos (19,)``, ``qvel (18,)``."""
+        q, v, quat, conj = self.q, self.v, self._quat, self._conj
+        quat[:] = qpos[3:7]
+        mujoco.mju_normalize4(quat)
+        q[0:3] = qpos[0:3]
+        q[3:6] = quat[1:4]
+        q[6] = quat[0]
+        mujoco.mju_negQuat(conj, quat)
+        self._lin[:] = qvel[0:3]
+        mujoco.mju_rotVecQuat(self._lin, self._lin.copy(), conj)
+        v[0:3] = self._lin
+        v[3:6] = qvel[3:6]
+        if self._same_order:
+            q[7:] = qpos[7:]
+            v[6:] = qvel[6:]
+        else:
+            qa, qi, va, vi = self._maps
+            q[qi] = qpos[qa]
+            v[vi] = qvel[va]
+        return q, v
+
+
 def _rotation_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) of a (not necessarily unit) quaternion w x y z."""
     rotation = np.empty(9)
