@@ -162,7 +162,7 @@ def run_one(
     progress=None,
 ) -> tuple[dict[str, Any], Any]:
     """Load, run, summarise and evaluate one scenario; returns (results, log)."""
-    from biped_dcm.loop import build_plan, n_ticks_for, run_scenario
+    from biped_dcm.loop import build_plan, check_for_backend, n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder, Recorder, standard_blueprint
     from biped_dcm.results import evaluate, summarize
     from biped_dcm.scenario import load_scenario
@@ -171,6 +171,7 @@ def run_one(
     if controller is not None:
         scenario = scenario.with_controller(controller)
     _plan_or_error(scenario, build_plan)  # bad plans are bad input, before any file is made
+    check_for_backend(scenario)  # so is a push on a body the robot does not have
     n = n_ticks_for(scenario)
     if rrd is None:
         recorder = NullRecorder(n, scenario.sim.dt)

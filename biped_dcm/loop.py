@@ -60,6 +60,15 @@ def make_backend(scenario: Scenario, plan: DcmPlan):
     return MujocoBackend(scenario, plan)
 
 
+def check_for_backend(scenario: Scenario) -> None:
+    """What only the backend can check about a scenario, before anything is run or written
+    (the bodies pushes name, on the robot). Raises ScenarioError."""
+    if scenario.backend == "mujoco" and any(p.body is not None for p in scenario.pushes):
+        from biped_dcm.backends.mujoco import push_bodies
+
+        push_bodies(scenario)
+
+
 class PushSchedule:
     """Sum of the scenario's pushes active at a time (windows are [start, end))."""
 

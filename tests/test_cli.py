@@ -193,3 +193,7 @@ def test_unknown_push_body_on_the_robot_exits_2(tmp_path, capsys):
     assert main(["run", str(path), "--no-rrd", "--json", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "push[0].body" in err and "'nose'" in err and "pelvis" in err
+    # Caught before anything is written: no empty recording is left behind.
+    rrd = tmp_path / "bad.rrd"
+    assert main(["run", str(path), "--rrd", str(rrd)]) == 2
+    assert not rrd.exists()

@@ -52,6 +52,32 @@ _IDENTITY3 = np.eye(3)
 _IDENTITY3.setflags(write=False)
 
 
+def push_bodies(scenario: Scenario, model: mujoco.MjModel | None = None) -> dict[str, int]:
+    """MuJoCo body id of every body a ``[[push]]`` names (the robot's own MJCF if no
+    ``model`` is given).
+
+    Raises:
+        ScenarioError: a push names a body the robot does not have (file, key, the
+            bodies there are).
+    """
+    if model is None:
+        model = load_mujoco(scene=True)[0]
+    ids = {}
+    for i, p in enumerate(scenario.pushes):
+        if p.body is None:
+            continue
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, p.body)
+        if bid < 0:
+            raise ScenarioError(
+                scenario.path,
+                f"push[{i}].body",
+                f"no body {p.body!r} in the robot; "
+                "bodies: " + ", ".join(model.body(j).name for j in range(1, model.nbody)),
+            )
+        ids[p.body] = bid
+    return ids
+
+
 class MujocoBackend:
     """The robot world behind the loop's :class:`~biped_dcm.backends.base.Backend` interface."""
 
@@ -86,18 +112,7 @@ class MujocoBackend:
         )
         self.pelvis = m.body("pelvis").id
         self._low_bodies = [m.body(f"{s}_{b}").id for s in SIDES for b in ("shank", "thigh")]
-        self._push_bodies = {}
-        for i, p in enumerate(scenario.pushes):
-            if p.body is not None:
-                bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
-                if bid < 0:
-                    raise ScenarioError(
-                        scenario.path,
-                        f"push[{i}].body",
-                        f"no body {p.body!r} in the robot; "
-                        "bodies: " + ", ".join(m.body(j).name for j in range(1, m.nbody)),
-                    )
-                self._push_bodies[p.body] = bid
+        self._push_bodies = push_bodies(scenario, m)
 
         self.gait: GaitSchedule = gait_schedule(plan, rs.stance_width)
         self.ik = WholeBodyIK(self.robot)
