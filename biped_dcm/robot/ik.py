@@ -59,6 +59,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from biped_dcm.errors import IKError
+from biped_dcm.robot import ik_kernels as kernels
 from biped_dcm.robot.linalg import dgesv
 from biped_dcm.robot.model import LEG_JOINTS, SIDES, RobotModel
 
@@ -79,7 +80,11 @@ _OTHER = {"left": "right", "right": "left"}
 #: Names of the four residuals (the ``target`` of an IKError), in residual-vector order.
 TARGETS = ("base_rotation", "com", "swing_sole", "swing_sole_rotation")
 _UNITS = ("rad", "m", "m", "rad")
-_TRIPLES = (0, 3, 6, 9)  # where each residual's three components start
+_REASONS = {
+    kernels.FAIL_ITERATIONS: "iteration limit reached",
+    kernels.FAIL_NON_FINITE: "non-finite step",
+    kernels.FAIL_STUCK: "the residual stopped decreasing",
+}
 
 
 @dataclass(frozen=True)
@@ -332,54 +337,79 @@ class WholeBodyIK:
         }
         self._names = {s: LEG_JOINTS[s] + LEG_JOINTS[_OTHER[s]] for s in SIDES}
         self._tol = np.array((rotation_tolerance, tolerance, tolerance, rotation_tolerance))
-        self._tol2 = np.square(self._tol)
-        self._tol2_list = self._tol2.tolist()
         self._q = pin.neutral(model)  # base at the identity; joints written in place
-        self._last = None  # (stance, joints bytes, _in_base result) of the last evaluation
+        self._setup_kernels()
+
+    def _setup_kernels(self) -> None:
+        """The compiled solver's state (:mod:`biped_dcm.robot.ik_kernels`) and Pinocchio views."""
+        model, data, fids = self._model, self._data, self.robot.sole_frame_ids
+        q0 = {s: self._sq[s].start for s in SIDES}
+        v0 = {s: self._sv[s].start for s in SIDES}
+        first = min(q0.values())
+        if sorted(q0.values()) != [first, first + 6] or first + 12 != model.nq:
+            raise ValueError(f"the legs' joints are not the last 12 of q: {q0}")
+        self._ws = ws = np.zeros(kernels.workspace_size(self.max_iterations))
+        ws[kernels.W_THRESHOLD], ws[kernels.W_MAX_DAMPING] = self.damping
+        ws[kernels.W_MAX_STEP] = self.max_joint_step
+        ws[kernels.W_TOL2 : kernels.W_TOL2 + 4] = np.square(self._tol)
+        ws[kernels.W_LOWER : kernels.W_LOWER + 12] = model.lowerPositionLimit[first:]
+        ws[kernels.W_UPPER : kernels.W_UPPER + 12] = model.upperPositionLimit[first:]
+        self._iws = iws = np.zeros(kernels.I_SIZE, dtype=np.int64)
+        iws[kernels.I_Q_LEFT], iws[kernels.I_Q_RIGHT] = q0["left"], q0["right"]
+        iws[kernels.I_V_LEFT], iws[kernels.I_V_RIGHT] = v0["left"], v0["right"]
+        iws[kernels.I_MAX_ITERATIONS] = self.max_iterations
+        iws[kernels.I_MAX_HALVINGS] = self.max_halvings
+        self._stance_index = {s: i for i, s in enumerate(("left", "right"))}
+        # The configuration Pinocchio's data hold (NaN: none yet): a solve that starts from
+        # it (the closed loop's warm start) needs no Pinocchio pass for its first evaluation.
+        self._q_eval = np.full(model.nq, np.nan)
+        self._q_out = self._q.copy()
+        # Pinocchio's output arrays, which its algorithms rewrite in place (views).
+        self._pass()
+        self._views = (
+            data.J,
+            data.Jcom,
+            data.com[0],
+            data.oMf[fids["left"]].translation,
+            data.oMf[fids["left"]].rotation,
+            data.oMf[fids["right"]].translation,
+            data.oMf[fids["right"]].rotation,
+        )
 
     # ------------------------------------------------------------------ kinematics
 
-    def _in_base(self, joints: np.ndarray, stance: str):
-        """Forward kinematics and Jacobians with the base at the identity (pelvis frame).
+    def _pass(self) -> None:
+        """The Pinocchio pass at ``self._q`` (base at the identity): joint Jacobians, the
+        sole placements, the COM and its Jacobian, into ``self._data``."""
+        m, d, fids = self._model, self._data, self.robot.sole_frame_ids
+        pin.computeJointJacobians(m, d, self._q)
+        pin.updateFramePlacement(m, d, fids["left"])
+        pin.updateFramePlacement(m, d, fids["right"])
+        pin.jacobianCenterOfMass(m, d, True)
 
-        The last result is kept: the closed loop's next solve starts from the joints this
-        one ended on, so its first evaluation needs no Pinocchio pass (the kinematics
-        depend on the joints and the stance only, not on the targets).
+    def _in_base(self, joints: np.ndarray, stance: str) -> LimbKinematics:
+        """:class:`LimbKinematics` in the pelvis frame (base at the identity).
 
         Args:
             joints: ``(12,)`` [limb 1, limb 2] joint angles [rad].
-
-        Returns:
-            ``(k, R1, R2, points)``: :class:`LimbKinematics` in the pelvis frame, the sole
-            orientations (3, 3) in the pelvis frame, and ``[com; r2]`` (2, 3).
         """
-        key = joints.tobytes()
-        if self._last is not None and self._last[0] == stance and self._last[1] == key:
-            return self._last[2]
         m, d, fids = self._model, self._data, self.robot.sole_frame_ids
         swing = _OTHER[stance]
         s1, s2 = self._sv[stance], self._sv[swing]
         self._q[self._sq[stance]] = joints[:6]
         self._q[self._sq[swing]] = joints[6:]
-        pin.computeJointJacobians(m, d, self._q)
-        M1 = pin.updateFramePlacement(m, d, fids[stance])
-        M2 = pin.updateFramePlacement(m, d, fids[swing])
-        Jc = pin.jacobianCenterOfMass(m, d, True)  # a fresh array; d.com[0] is a view
-        k = LimbKinematics(
+        self._pass()
+        self._q_eval[:] = self._q
+        return LimbKinematics(
             stance=stance,
             com=d.com[0].copy(),
-            r1=M1.translation.copy(),
-            r2=M2.translation.copy(),
+            r1=d.oMf[fids[stance]].translation.copy(),
+            r2=d.oMf[fids[swing]].translation.copy(),
             J1=pin.getFrameJacobian(m, d, fids[stance], _LWA)[:, s1],
             J2=pin.getFrameJacobian(m, d, fids[swing], _LWA)[:, s2],
-            Jc1=Jc[:, s1],
-            Jc2=Jc[:, s2],
+            Jc1=d.Jcom[:, s1].copy(),
+            Jc2=d.Jcom[:, s2].copy(),
         )
-        # The two positions the residual compares, as rows: COM, swing sole.
-        points = np.array((k.com, k.r2))
-        result = (k, M1.rotation.copy(), M2.rotation.copy(), points)
-        self._last = (stance, key, result)
-        return result
 
     def limb_kinematics(self, q: np.ndarray, stance: str) -> LimbKinematics:
         """The per-limb quantities, world orientation, at a full configuration ``q``.
@@ -392,7 +422,7 @@ class WholeBodyIK:
         base = pin.XYZQUATToSE3(q[:7])
         R, p = base.rotation.copy(), base.translation.copy()
         joints = np.concatenate((q[self._sq[stance]], q[self._sq[_OTHER[stance]]]))
-        k = self._in_base(joints, stance)[0]
+        k = self._in_base(joints, stance)
 
         def rot6(J: np.ndarray) -> np.ndarray:
             return np.vstack((R @ J[:3], R @ J[3:]))
@@ -463,89 +493,55 @@ class WholeBodyIK:
             stance_rotation, stance_position: the stance sole's world pose, (3, 3), (3,).
             com: ``(3,)`` COM reference [m].
             swing_rotation, swing_position: the other sole's world pose reference.
-            q_init: ``(19,)`` finite initial guess (only its joints are used).
+            q_init: ``(19,)`` finite float64 initial guess (only its joints are used).
             time, base_rotation: as for :meth:`solve` / :class:`IKTargets`.
 
         The caller guarantees what :class:`IKTargets` and :meth:`solve` check (finite
-        values, shapes, a rotation); the result and the errors are those of
+        float64 arrays, shapes, a rotation); the result and the errors are those of
         :meth:`solve`.
+
+        The iteration (in :func:`biped_dcm.robot.ik_kernels.resume`, between Pinocchio
+        passes): from the initial joints clipped into the limits, while a residual is
+        beyond its tolerance, take the eq. (39) step :func:`eq39_step` (pelvis frame),
+        scaled so that no joint moves more than ``max_joint_step``, and halve it (at most
+        ``max_halvings`` times) until the clipped trial point lowers the residual norm.
         """
-        lower, upper = self._lower[stance], self._upper[stance]
-        joints = np.concatenate((q_init[self._sq[stance]], q_init[self._sq[_OTHER[stance]]]))
-        joints = np.minimum(np.maximum(joints, lower), upper)
-        # Target constants for the pelvis-frame residual.
-        ref = (
-            stance_rotation.T,
+        ws, iws, q, q_eval = self._ws, self._iws, self._q, self._q_eval
+        if kernels.start(
+            self._stance_index[stance],
+            stance_rotation,
             stance_position,
-            base_rotation,
-            np.array((com, swing_position)),  # (2, 3): the two position references
+            com,
             swing_rotation,
-        )
-
-        k, e, base = self._evaluate(joints, stance, ref)
-        norm = math.sqrt(e @ e)
-        history = [norm]
-        iterations = 0
-        while True:
-            # Squared norms of the four residuals, in plain floats (a 12-vector).
-            x = e.tolist()
-            errors2 = [x[i] * x[i] + x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] for i in _TRIPLES]
-            if all(err2 < tol2 for err2, tol2 in zip(errors2, self._tol2_list, strict=True)):
-                return self._result(joints, stance, base, errors2, iterations, history)
-            errors = np.sqrt(errors2)
-            if iterations == self.max_iterations:
-                self._fail(joints, stance, errors, time, iterations, "iteration limit reached")
-            dq = eq39_step(k, e, self.damping)
-            biggest = np.abs(dq).max()
-            if not math.isfinite(biggest):
-                self._fail(joints, stance, errors, time, iterations, "non-finite step")
-            alpha = min(1.0, self.max_joint_step / biggest) if biggest > 0.0 else 1.0
-            for _ in range(self.max_halvings + 1):
-                trial = np.minimum(np.maximum(joints + alpha * dq, lower), upper)
-                k_new, e_new, base_new = self._evaluate(trial, stance, ref)
-                norm_new = math.sqrt(e_new @ e_new)
-                if norm_new < norm:
-                    break
-                alpha *= 0.5
-            else:
-                self._fail(
-                    joints, stance, errors, time, iterations, "the residual stopped decreasing"
-                )
-            joints, k, e, base, norm = trial, k_new, e_new, base_new, norm_new
-            history.append(norm)
-            iterations += 1
-
-    def _evaluate(self, joints: np.ndarray, stance: str, ref: tuple):
-        """Kinematics (pelvis frame), residual ``[e_o, dc, dx2]`` (pelvis frame), base pose."""
-        R1t_T, p1t, Ro_ref, points_ref, R2_ref = ref
-        k, R1, R2, points = self._in_base(joints, stance)
-        Ro_T = R1 @ R1t_T  # R_o^T, with R_o = R1_ref (R1^o)^T
-        p_o = p1t - Ro_T.T @ k.r1
-        e = np.empty(12)
-        # World residuals rotated into the pelvis frame: R^T log(A) = log(R^T A R).
-        e[0:3] = pin.log3(Ro_T if Ro_ref is _IDENTITY3 else Ro_T @ Ro_ref)
-        # COM and swing sole position together: rows R_o^T (x_ref - p_o) - x.
-        e[3:9].reshape(2, 3)[:] = (points_ref - p_o) @ Ro_T.T - points
-        e[9:12] = pin.log3(Ro_T @ R2_ref @ R2.T)
-        return k, e, (Ro_T, p_o)
-
-    def _result(self, joints, stance, base, errors2, iterations, history) -> IKResult:
-        Ro_T, p_o = base
-        errors = [math.sqrt(err2) for err2 in errors2]
-        q = self._q.copy()
-        q[0:3] = p_o
-        q[3:7] = pin.Quaternion(Ro_T.T).coeffs()
-        q[self._sq[stance]] = joints[:6]
-        q[self._sq[_OTHER[stance]]] = joints[6:]
-        return IKResult(
-            q=q,
-            iterations=iterations,
-            com_error=float(errors[1]),
-            swing_position_error=float(errors[2]),
-            swing_rotation_error=float(errors[3]),
-            base_rotation_error=float(errors[0]),
-            history=tuple(history),
-        )
+            swing_position,
+            base_rotation,
+            q_init,
+            ws,
+            iws,
+            q,
+            q_eval,
+        ):
+            self._pass()
+        views, q_out = self._views, self._q_out
+        status = kernels.resume(ws, iws, q, q_eval, *views, q_out)
+        while status == kernels.NEED_PASS:
+            self._pass()
+            status = kernels.resume(ws, iws, q, q_eval, *views, q_out)
+        errors = np.sqrt(ws[kernels.W_ERR2 : kernels.W_ERR2 + 4]).tolist()
+        iterations = int(iws[kernels.I_ITERATIONS])
+        if status == kernels.CONVERGED:
+            n = int(iws[kernels.I_HISTORY])
+            return IKResult(
+                q=q_out.copy(),
+                iterations=iterations,
+                com_error=errors[1],
+                swing_position_error=errors[2],
+                swing_rotation_error=errors[3],
+                base_rotation_error=errors[0],
+                history=tuple(ws[kernels.W_HISTORY : kernels.W_HISTORY + n].tolist()),
+            )
+        joints = ws[kernels.W_JOINTS : kernels.W_JOINTS + 12].copy()
+        self._fail(joints, stance, np.array(errors), time, iterations, _REASONS[status])
 
     def _fail(self, joints, stance, errors, time, iterations, reason: str) -> None:
         worst = int(np.argmax(errors / self._tol))
