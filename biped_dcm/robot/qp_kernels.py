@@ -1,0 +1,769 @@
+"""Compiled kernels of the whole-body QP (:mod:`biped_dcm.robot.wbc`), one tick's numerics.
+
+The QP, with unknowns ``x = [dv (nv,), f / FORCE_SCALE (3 per sole corner)]``::
+
+    min 1/2 x^T H x + g^T x   s.t.  A x = b (8 rows),  P f_c <= 0 for every corner c
+
+``H = blockdiag(H_dv, h_f I)``; ``A`` holds the 6 floating-base dynamics rows (on dv and
+the forces) and the 2 CoP rows (on the f_z only); ``P`` the friction pyramid's rows
+``(+-1, 0, -mu)``, ``(0, +-1, -mu)`` (they imply f_z >= 0).
+
+Here, from the Pinocchio quantities the Python side reads (M, h, Jacobians, frame
+placements and classical accelerations, log3 of orientations):
+
+- :func:`assemble`: the joint-space and world-frame tasks into ``H_dv``, ``g_dv``, the
+  corners and the contact Jacobian ``J_c^T``, the equality rows, the commanded CoP
+  projected onto the corners' convex hull shrunk by a margin;
+- :func:`solve_on_states`: the QP's optimum exactly, on a guessed active set (corner
+  states, below), accepted only if it is the optimum, with one correction of the guess;
+- :func:`learn_states`: the corner states of a solution found otherwise (the caller's
+  fallback solver);
+- :func:`finish`: joint torques, corner forces and their CoP;
+- :func:`tick`: the three in one call, the common path of the 1 kHz loop.
+
+Corner states: *free* (0: no pyramid row active), *sliding* (a bit mask of the active
+rows, f_z > 0), *unloaded* (-1: f_c = 0, the pyramid's apex, where its four rows are
+linearly dependent; the three forces are fixed to zero instead). On a set of states
+the KKT system is solved by its range space: with ``L L^T = H_dv`` (Cholesky) and
+``A'`` the equality rows plus the active pyramid rows restricted to the loaded corners,
+``S = A' H^-1 A'^T`` ((8 + active rows) square, SPD) gives the multipliers, then x. The
+solution is the optimum (unique: the QP is strictly convex) exactly when it is primal
+feasible (every pyramid row <= TOLERANCE), dual feasible (active rows' multipliers
+>= -TOLERANCE) and, at an unloaded corner, the multiplier ``l`` of ``f_c = 0`` lies in the
+cone of the pyramid rows: ``l_z + mu (|l_x| + |l_y|) <= TOLERANCE``.
+
+Reproducibility: plain loops, no BLAS/LAPACK and no fastmath, so no result depends on
+vectorisation or on where numpy put an array (OpenBLAS rounds differently for
+differently aligned inputs): the same inputs give the same bits in every process.
+
+Everything compiled lives in this one module: numba's cache does not notice that a
+kernel called from another module changed, and would load stale machine code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+FORCE_SCALE = 100.0  # [N] unit of the force unknowns inside the QP
+#: Tolerance of the optimality checks (QP units: accelerations, forces / FORCE_SCALE).
+TOLERANCE = 1e-9
+#: A corner whose solved f_z is below this (QP units) is taken as unloaded by learn_states.
+UNLOADED = 1e-7
+UNLOADED_STATE = -1
+
+# Status codes of assemble / tick.
+OK = 0
+MISS = 1  # the guessed active set (and its correction) was not the optimum
+BAD_HULL = 2  # the stance corners' hull has no area (no support polygon)
+
+# Indices into the parameter vector ``par`` of assemble / tick.
+P_KP, P_KD, P_TASK_KP, P_TASK_KD, P_KC = 0, 1, 2, 3, 4
+P_W_TRUNK, P_W_SWING, P_W_CONTACT, P_HF, P_MU, P_MARGIN = 5, 6, 7, 8, 9, 10
+N_PAR = 11
+
+# SupportPolygon's tolerances (biped_dcm.support), for the same clamp.
+_INSIDE_TOL = 1e-12  # [m]
+_MIN_AREA = 1e-14  # [m^2]
+_REL_AREA = 1e-9
+
+
+# --------------------------------------------------------------------------- dense helpers
+
+
+@njit(cache=True)
+def _cholesky(a: np.ndarray, n: int, L: np.ndarray) -> bool:
+    """Lower Cholesky factor of a[:n, :n] (its lower triangle is read) into L; False if a
+    pivot is not above 1e-12 of its diagonal entry (not safely positive definite)."""
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 1e-12 * abs(a[j, j]) or not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = a[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _forward(L: np.ndarray, n: int, x: np.ndarray) -> None:
+    """x <- L^-1 x (L lower, n x n), in place."""
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _backward(L: np.ndarray, n: int, x: np.ndarray) -> None:
+    """x <- L^-T x (L lower, n x n), in place."""
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+
+
+# --------------------------------------------------------------------------- active set
+
+
+@njit(cache=True)
+def _normalised(state: int) -> int:
+    """Both rows of an axis active means f_z = 0: the corner is unloaded."""
+    if state == UNLOADED_STATE:
+        return state
+    if (state & 3) == 3 or (state & 12) == 12:
+        return UNLOADED_STATE
+    return state
+
+
+@njit(cache=True)
+def _pyramid(r: int, mu: float) -> tuple[float, float, float]:
+    """Row r of the friction pyramid P (f_x, f_y, f_z coefficients)."""
+    if r == 0:
+        return 1.0, 0.0, -mu
+    if r == 1:
+        return -1.0, 0.0, -mu
+    if r == 2:
+        return 0.0, 1.0, -mu
+    return 0.0, -1.0, -mu
+
+
+@njit(cache=True)
+def _try_states(L, Y, u, A, b, states, mu, hf, x, y, z) -> tuple[bool, bool]:
+    """One guess: ``(optimal, corrected)``; on failure ``states`` holds the corrected
+    guess when ``corrected``. L, Y, u: the Cholesky factor of H_dv, L^-1 A_dv^T (nv, 6)
+    and L^-1 g_dv."""
+    nv = L.shape[0]
+    nc = states.shape[0]
+    nf = 3 * nc
+    ns = 0
+    for c in range(nc):
+        if states[c] != UNLOADED_STATE:
+            for r in range(4):
+                if states[c] >> r & 1:
+                    ns += 1
+    k = 8 + ns
+    slide_c = np.empty(ns, np.int64)
+    slide_r = np.empty(ns, np.int64)
+    # B: the constraint rows' force part (k, nf), zero on unloaded corners' columns.
+    B = np.zeros((k, nf))
+    s = 0
+    for c in range(nc):
+        if states[c] == UNLOADED_STATE:
+            continue
+        for i in range(8):
+            for j in range(3):
+                B[i, 3 * c + j] = A[i, nv + 3 * c + j]
+        for r in range(4):
+            if states[c] >> r & 1:
+                px, py, pz = _pyramid(r, mu)
+                B[8 + s, 3 * c] = px
+                B[8 + s, 3 * c + 1] = py
+                B[8 + s, 3 * c + 2] = pz
+                slide_c[s] = c
+                slide_r[s] = r
+                s += 1
+    inv_hf = 1.0 / hf
+    S = np.zeros((k, k))
+    for i in range(k):
+        for j in range(i + 1):
+            acc = 0.0
+            if i < 6:
+                for a in range(nv):
+                    acc += Y[a, i] * Y[a, j]
+            t = 0.0
+            for col in range(nf):
+                t += B[i, col] * B[j, col]
+            S[i, j] = acc + inv_hf * t
+    lam = np.empty(k)
+    for i in range(k):
+        r_i = b[i] if i < 8 else 0.0
+        if i < 6:
+            for a in range(nv):
+                r_i += Y[a, i] * u[a]
+        lam[i] = -r_i
+    Ls = np.empty((k, k))
+    if not _cholesky(S, k, Ls):
+        return False, False
+    _forward(Ls, k, lam)
+    _backward(Ls, k, lam)
+    # x = -H^-1 (g + A'^T lam): dv = -L^-T (u + Y lam_dyn), f = -B^T lam / h_f.
+    t_dv = np.empty(nv)
+    for a in range(nv):
+        acc = u[a]
+        for i in range(6):
+            acc += Y[a, i] * lam[i]
+        t_dv[a] = acc
+    _backward(L, nv, t_dv)
+    for a in range(nv):
+        x[a] = -t_dv[a]
+    for col in range(nf):
+        acc = 0.0
+        for i in range(k):
+            acc += B[i, col] * lam[i]
+        x[nv + col] = -inv_hf * acc
+    # Optimality.
+    optimal = True
+    side = np.empty((nc, 4))
+    for c in range(nc):
+        fx, fy, fz = x[nv + 3 * c], x[nv + 3 * c + 1], x[nv + 3 * c + 2]
+        for r in range(4):
+            px, py, pz = _pyramid(r, mu)
+            side[c, r] = px * fx + py * fy + pz * fz
+            if side[c, r] > TOLERANCE:
+                optimal = False
+    for i in range(ns):
+        if lam[8 + i] < -TOLERANCE:
+            optimal = False
+    cone = np.zeros(nc)
+    lam_c = np.zeros((nc, 3))
+    for c in range(nc):
+        if states[c] != UNLOADED_STATE:
+            continue
+        # Multiplier of f_c = 0 (stationarity in the corner's unknowns at x_c = 0, no
+        # linear force cost): l_c = -(A^T y)_c.
+        for j in range(3):
+            acc = 0.0
+            for i in range(8):
+                acc += A[i, nv + 3 * c + j] * lam[i]
+            lam_c[c, j] = -acc
+        cone[c] = lam_c[c, 2] + mu * (abs(lam_c[c, 0]) + abs(lam_c[c, 1]))
+        if cone[c] > TOLERANCE:
+            optimal = False
+    if optimal:
+        for i in range(8):
+            y[i] = lam[i]
+        z[:] = 0.0
+        for i in range(ns):
+            z[4 * slide_c[i] + slide_r[i]] = lam[8 + i]
+        for c in range(nc):
+            if states[c] == UNLOADED_STATE:
+                # one non-negative z with P^T z = l (l is in the rows' cone)
+                lx, ly, lz = lam_c[c, 0], lam_c[c, 1], lam_c[c, 2]
+                spare = max(-lz / mu - abs(lx) - abs(ly), 0.0) / 4.0
+                z[4 * c] = max(lx, 0.0) + spare
+                z[4 * c + 1] = max(-lx, 0.0) + spare
+                z[4 * c + 2] = max(ly, 0.0) + spare
+                z[4 * c + 3] = max(-ly, 0.0) + spare
+        return True, False
+    # Correct the guess once: rows beyond the pyramid become active (a corner pulled
+    # below f_z = 0 becomes unloaded), rows with a negative multiplier are released,
+    # unloaded corners whose multiplier leaves the cone become free.
+    new = states.copy()
+    for c in range(nc):
+        if states[c] == UNLOADED_STATE:
+            continue
+        if x[nv + 3 * c + 2] < 0.0:
+            new[c] = UNLOADED_STATE
+            continue
+        for r in range(4):
+            if side[c, r] > TOLERANCE:
+                new[c] |= 1 << r
+    for i in range(ns):
+        c = slide_c[i]
+        if lam[8 + i] < -TOLERANCE and new[c] != UNLOADED_STATE:
+            new[c] &= ~(1 << slide_r[i])
+    for c in range(nc):
+        if states[c] == UNLOADED_STATE and cone[c] > TOLERANCE:
+            new[c] = 0
+    changed = False
+    for c in range(nc):
+        new[c] = _normalised(new[c])
+        if new[c] != states[c]:
+            changed = True
+    states[:] = new
+    return False, changed
+
+
+@njit(cache=True)
+def solve_on_states(
+    Hd: np.ndarray,
+    gd: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    states: np.ndarray,
+    mu: float,
+    hf: float,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+) -> bool:
+    """The QP's optimum on the corner ``states``, or the guess corrected once.
+
+    Args:
+        Hd, gd: the acceleration block of H (nv, nv) (its lower triangle is read) and of
+            g (nv,); the force block of H is ``hf I``, the force part of g zero.
+        A, b: the equalities (8, n), (8,); their rows 6, 7 have no dv part.
+        states: the corner states (n_corners,) int64, updated to the last guess tried.
+        mu: the pyramid's ``mu / sqrt(2)``. hf: the force block of H.
+        x, y, z: outputs (n,), (8,), (4 n_corners,): the optimum and its multipliers in
+            the convention ``H x + g + A^T y + C^T z = 0`` (C: the pyramid rows); at an
+            unloaded corner z is one non-negative decomposition of its multiplier.
+
+    Returns:
+        True if x is the optimum (x, y, z written), False if neither guess was (x holds
+        the last trial, y and z untouched) or H_dv is not positive definite.
+    """
+    nv = Hd.shape[0]
+    L = np.empty((nv, nv))
+    if not _cholesky(Hd, nv, L):
+        return False
+    Y = np.empty((nv, 6))
+    col = np.empty(nv)
+    for i in range(6):
+        for a in range(nv):
+            col[a] = A[i, a]
+        _forward(L, nv, col)
+        for a in range(nv):
+            Y[a, i] = col[a]
+    u = gd.copy()
+    _forward(L, nv, u)
+    for _ in range(2):
+        optimal, corrected = _try_states(L, Y, u, A, b, states, mu, hf, x, y, z)
+        if optimal:
+            return True
+        if not corrected:
+            break
+    return False
+
+
+@njit(cache=True)
+def learn_states(x: np.ndarray, nv: int, mu: float, states: np.ndarray) -> None:
+    """The corner states (n_corners,) of a solution x (n,), for the next guess."""
+    nc = states.shape[0]
+    for c in range(nc):
+        fx, fy, fz = x[nv + 3 * c], x[nv + 3 * c + 1], x[nv + 3 * c + 2]
+        if fz < UNLOADED:
+            states[c] = UNLOADED_STATE
+            continue
+        s = 0
+        for r in range(4):
+            px, py, pz = _pyramid(r, mu)
+            if px * fx + py * fy + pz * fz > -UNLOADED:
+                s |= 1 << r
+        states[c] = _normalised(s)
+
+
+# --------------------------------------------------------------------------- CoP clamp
+
+
+@njit(cache=True)
+def _cross(o_x, o_y, a_x, a_y, b_x, b_y) -> float:
+    return (a_x - o_x) * (b_y - o_y) - (a_y - o_y) * (b_x - o_x)
+
+
+@njit(cache=True)
+def clamp_to_hull(pts: np.ndarray, px: float, py: float, margin: float):
+    """``SupportPolygon(pts).clamp((px, py), margin).zmp`` of :mod:`biped_dcm.support`.
+
+    Args:
+        pts: (k, >=2) points (their first two columns) [m], k <= 16. px, py: the point
+            [m]. margin: keep this far inside every edge [m], >= 0.
+
+    Returns:
+        ``(ok, x, y)`` [m]: the point itself if it lies in the hull shrunk by the margin,
+        else the nearest point of the shrunk hull (its centroid if the margin swallows
+        it); ``ok`` False if the hull has no area (coincident or collinear points).
+    """
+    n = pts.shape[0]
+    order = np.arange(n)
+    for i in range(1, n):  # insertion sort by (x, y)
+        j = i
+        while j > 0:
+            a, c = order[j - 1], order[j]
+            if pts[a, 0] > pts[c, 0] or (pts[a, 0] == pts[c, 0] and pts[a, 1] > pts[c, 1]):
+                order[j - 1], order[j] = c, a
+                j -= 1
+            else:
+                break
+    # Andrew's monotone chain, CCW, collinear points dropped.
+    hull = np.empty(2 * n + 1, np.int64)
+    m = 0
+    for ii in range(n):
+        i = order[ii]
+        while m >= 2:
+            o, a = hull[m - 2], hull[m - 1]
+            if _cross(pts[o, 0], pts[o, 1], pts[a, 0], pts[a, 1], pts[i, 0], pts[i, 1]) > 0.0:
+                break
+            m -= 1
+        hull[m] = i
+        m += 1
+    lower = m + 1
+    for ii in range(n - 2, -1, -1):
+        i = order[ii]
+        while m >= lower:
+            o, a = hull[m - 2], hull[m - 1]
+            if _cross(pts[o, 0], pts[o, 1], pts[a, 0], pts[a, 1], pts[i, 0], pts[i, 1]) > 0.0:
+                break
+            m -= 1
+        hull[m] = i
+        m += 1
+    m -= 1  # the last vertex repeats the first
+    if m < 3:
+        return False, px, py
+    vx = np.empty(m)
+    vy = np.empty(m)
+    for i in range(m):
+        vx[i] = pts[hull[i], 0]
+        vy[i] = pts[hull[i], 1]
+    area = 0.0
+    for i in range(m):
+        j = (i + 1) % m
+        area += vx[i] * vy[j] - vx[j] * vy[i]
+    area *= 0.5
+    extent = max(vx.max() - vx.min(), vy.max() - vy.min())
+    if area <= _REL_AREA * extent * extent:
+        return False, px, py
+    nx = np.empty(m)
+    ny = np.empty(m)
+    off = np.empty(m)
+    inside = True
+    for i in range(m):
+        j = (i + 1) % m
+        ex, ey = vx[j] - vx[i], vy[j] - vy[i]
+        length = math.hypot(ex, ey)
+        nx[i], ny[i] = ey / length, -ex / length  # outward unit normal
+        off[i] = nx[i] * vx[i] + ny[i] * vy[i]
+        if nx[i] * px + ny[i] * py > off[i] - margin + _INSIDE_TOL:
+            inside = False
+    # The shrunk hull, clipped edge by edge (Sutherland-Hodgman), needed both for the
+    # "margin swallows the hull" test and for the nearest point.
+    sx = vx.copy()
+    sy = vy.copy()
+    ms = m
+    for e in range(m):
+        if ms < 3:
+            break
+        limit = off[e] - margin
+        dist = np.empty(ms)
+        all_in = True
+        for i in range(ms):
+            dist[i] = sx[i] * nx[e] + sy[i] * ny[e] - limit
+            if dist[i] > 0.0:
+                all_in = False
+        if all_in:
+            continue
+        ox = np.empty(2 * ms)
+        oy = np.empty(2 * ms)
+        mo = 0
+        for i in range(ms):
+            j = (i + 1) % ms
+            in_i, in_j = dist[i] <= 0.0, dist[j] <= 0.0
+            if in_i:
+                ox[mo], oy[mo] = sx[i], sy[i]
+                mo += 1
+            if in_i != in_j:
+                frac = dist[i] / (dist[i] - dist[j])
+                ox[mo] = sx[i] + frac * (sx[j] - sx[i])
+                oy[mo] = sy[i] + frac * (sy[j] - sy[i])
+                mo += 1
+        # drop near-duplicate consecutive vertices (clipping through a vertex)
+        ms = 0
+        sx = np.empty(mo)
+        sy = np.empty(mo)
+        for i in range(mo):
+            j = (i + 1) % mo
+            if math.hypot(ox[i] - ox[j], oy[i] - oy[j]) > 1e-15:
+                sx[ms], sy[ms] = ox[i], oy[i]
+                ms += 1
+    shrunk_area = 0.0
+    for i in range(ms):
+        j = (i + 1) % ms
+        shrunk_area += sx[i] * sy[j] - sx[j] * sy[i]
+    if ms < 3 or 0.5 * shrunk_area <= _MIN_AREA:
+        cx = cy = 0.0
+        for i in range(m):
+            j = (i + 1) % m
+            cr = vx[i] * vy[j] - vx[j] * vy[i]
+            cx += (vx[i] + vx[j]) * cr
+            cy += (vy[i] + vy[j]) * cr
+        return True, cx / (6.0 * area), cy / (6.0 * area)
+    if inside:
+        return True, px, py
+    best, bx, by = np.inf, px, py
+    for i in range(ms):
+        j = (i + 1) % ms
+        ex, ey = sx[j] - sx[i], sy[j] - sy[i]
+        u = ((px - sx[i]) * ex + (py - sy[i]) * ey) / (ex * ex + ey * ey)
+        u = min(max(u, 0.0), 1.0)
+        qx, qy = sx[i] + u * ex, sy[i] + u * ey
+        d = (qx - px) * (qx - px) + (qy - py) * (qy - py)
+        if d < best:
+            best, bx, by = d, qx, qy
+    return True, bx, by
+
+
+# --------------------------------------------------------------------------- assembly
+
+
+@njit(cache=True)
+def _add_task(Hd, gd, J, row0, nrow, target, weight) -> None:
+    """H_dv += w J^T J, g_dv -= w J^T target for rows row0.. of J (the task's)."""
+    nv = Hd.shape[0]
+    for i in range(nv):
+        acc_g = 0.0
+        for r in range(nrow):
+            acc_g += J[row0 + r, i] * target[r]
+        gd[i] -= weight * acc_g
+        for j in range(i + 1):
+            acc = 0.0
+            for r in range(nrow):
+                acc += J[row0 + r, i] * J[row0 + r, j]
+            Hd[i, j] += weight * acc
+
+
+@njit(cache=True)
+def _contact_task(J, acc, kc, v, target) -> None:
+    """target (6,) = -k_c J v - dJ v: a stance sole's zero-acceleration task."""
+    nv = v.shape[0]
+    for r in range(6):
+        s = 0.0
+        for a in range(nv):
+            s += J[r, a] * v[a]
+        target[r] = -kc * s - acc[r]
+
+
+@njit(cache=True)
+def _contact_columns(J, p, R, corners_in_sole, k, JcT, corners) -> None:
+    """Corners of stance sole k (world) and their generalized-force columns of J_c^T:
+    a point force f at offset r maps to J_v^T f + J_w^T (r x f)."""
+    nv = J.shape[1]
+    for c in range(4):
+        row = 4 * k + c
+        r = np.empty(3)
+        for i in range(3):
+            r[i] = (
+                corners_in_sole[c, 0] * R[i, 0]
+                + corners_in_sole[c, 1] * R[i, 1]
+                + corners_in_sole[c, 2] * R[i, 2]
+            )
+            corners[row, i] = p[i] + r[i]
+        col = 3 * row
+        for a in range(nv):
+            # columns of [r]x: e_x -> (0, r_z, -r_y), e_y -> (-r_z, 0, r_x), e_z -> (r_y, -r_x, 0)
+            wx, wy, wz = J[3, a], J[4, a], J[5, a]
+            JcT[a, col] = J[0, a] + (wy * r[2] - wz * r[1])
+            JcT[a, col + 1] = J[1, a] + (-wx * r[2] + wz * r[0])
+            JcT[a, col + 2] = J[2, a] + (wx * r[1] - wy * r[0])
+
+
+@njit(cache=True)
+def assemble(
+    par, M, h, e, a_ref, v_ref, v, w,
+    J_base, R_base, log_base,
+    has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
+    n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
+    corners_in_sole, cop_x, cop_y,
+    Hd, gd, A, b, JcT, corners, cop_used,
+) -> int:  # fmt: skip
+    """The QP of one tick (see the module docstring and :mod:`biped_dcm.robot.wbc`).
+
+    Args:
+        par: (N_PAR,) gains, weights, ``h_f``, ``mu / sqrt(2)`` and the CoP margin [m].
+        M, h: mass matrix (nv, nv) and nonlinear effects (nv,) (Pinocchio).
+        e, a_ref, v_ref, v: ``q_ref - q`` (nv,) (Pinocchio's difference), the setpoint's
+            acceleration and velocity, the measured velocity.
+        w: (nv,) joint-space task weights.
+        J_base, R_base, log_base: the base joint's LOCAL_WORLD_ALIGNED Jacobian (6, nv),
+            its rotation (3, 3) and log3 (3,).
+        has_swing, J_sw, acc_sw, p_sw, log_sw: a swing task, the swing sole's Jacobian,
+            classical acceleration (6,), position (3,) [m], log3 (3,); p_sw_ref, v_sw_ref,
+            a_sw_ref its reference (3,) [m, m/s, m/s^2].
+        n_feet, J0, acc0, p0, R0, J1, ...: the stance soles (the second ignored when
+            ``n_feet == 1``): Jacobian, classical acceleration, position, rotation.
+        corners_in_sole: (4, 3) [m]. cop_x, cop_y: the commanded CoP [m].
+        Hd, gd, A, b, JcT, corners, cop_used: outputs: H_dv (lower triangle and upper),
+            g_dv, the equalities (8, n), (8,), J_c^T (nv, 12 n_feet) (forces in N),
+            the corners (4 n_feet, 3) [m], the CoP of the CoP rows (2,) [m].
+
+    Returns:
+        OK, or BAD_HULL (the corners' hull has no area; nothing after the corners set).
+    """
+    nv = v.shape[0]
+    kp, kd = par[P_KP], par[P_KD]
+    task_kp, task_kd, kc = par[P_TASK_KP], par[P_TASK_KD], par[P_KC]
+    # Joint-space task w || dv - dv_des ||^2.
+    for i in range(nv):
+        dv_des = a_ref[i] + kp * e[i] + kd * (v_ref[i] - v[i])
+        gd[i] = -(w[i] * dv_des)
+        for j in range(nv):
+            Hd[i, j] = 0.0
+        Hd[i, i] = w[i]
+    # Trunk upright: J_w dv -> -Kp log R - Kd w (world frame).
+    target = np.empty(6)
+    for i in range(3):
+        omega = R_base[i, 0] * v[3] + R_base[i, 1] * v[4] + R_base[i, 2] * v[5]
+        target[i] = -task_kp * log_base[i] - task_kd * omega
+    _add_task(Hd, gd, J_base, 3, 3, target, par[P_W_TRUNK])
+    if has_swing:
+        vel = np.empty(6)
+        for r in range(6):
+            s = 0.0
+            for a in range(nv):
+                s += J_sw[r, a] * v[a]
+            vel[r] = s
+        for i in range(3):
+            target[i] = (
+                a_sw_ref[i] + task_kp * (p_sw_ref[i] - p_sw[i]) + task_kd * (v_sw_ref[i] - vel[i])
+            ) - acc_sw[i]
+            target[3 + i] = (-task_kp * log_sw[i] - task_kd * vel[3 + i]) - acc_sw[3 + i]
+        _add_task(Hd, gd, J_sw, 0, 6, target, par[P_W_SWING])
+    _contact_task(J0, acc0, kc, v, target)
+    _add_task(Hd, gd, J0, 0, 6, target, par[P_W_CONTACT])
+    _contact_columns(J0, p0, R0, corners_in_sole, 0, JcT, corners)
+    if n_feet == 2:
+        _contact_task(J1, acc1, kc, v, target)
+        _add_task(Hd, gd, J1, 0, 6, target, par[P_W_CONTACT])
+        _contact_columns(J1, p1, R1, corners_in_sole, 1, JcT, corners)
+    for i in range(nv):
+        for j in range(i + 1, nv):
+            Hd[i, j] = Hd[j, i]
+    # Floating-base dynamics M_b dv + h_b = (J_c^T f)_b, forces in FORCE_SCALE units.
+    nf = 12 * n_feet
+    for i in range(6):
+        for a in range(nv):
+            A[i, a] = M[i, a]
+        for col in range(nf):
+            A[i, nv + col] = -FORCE_SCALE * JcT[i, col]
+        b[i] = -h[i]
+    # The CoP equality needs the command inside the corners' hull (the loop clamps it to
+    # the landed soles, which can differ from the rocking soles by a hair).
+    ok, cx, cy = clamp_to_hull(corners, cop_x, cop_y, par[P_MARGIN])
+    if not ok:
+        return BAD_HULL
+    cop_used[0], cop_used[1] = cx, cy
+    # sum_i f_z,i (x_i - p_x) = 0, same in y.
+    for row in range(6, 8):
+        for col in range(nf):
+            A[row, nv + col] = 0.0
+        for a in range(nv):
+            A[row, a] = 0.0
+        b[row] = 0.0
+    for c in range(4 * n_feet):
+        A[6, nv + 3 * c + 2] = (corners[c, 0] - cx) * FORCE_SCALE
+        A[7, nv + 3 * c + 2] = (corners[c, 1] - cy) * FORCE_SCALE
+    return OK
+
+
+@njit(cache=True)
+def finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop) -> float:
+    """Outputs of a solution x: ``tau`` (12,) [N m] in MuJoCo actuator order (``tau_pin =
+    M_j dv + h_j - (J_c^T f)_j + damping v_j``), ``dv`` (nv,), ``forces`` (k, 3) [N], their
+    CoP ``cop`` (2,) [m] (NaN if unloaded); returns the total vertical force [N]."""
+    nv = v.shape[0]
+    nc = corners.shape[0]
+    for a in range(nv):
+        dv[a] = x[a]
+    total = 0.0
+    mx = 0.0
+    my = 0.0
+    for c in range(nc):
+        for j in range(3):
+            forces[c, j] = FORCE_SCALE * x[nv + 3 * c + j]
+        fz = forces[c, 2]
+        total += fz
+        mx += fz * corners[c, 0]
+        my += fz * corners[c, 1]
+    nj = nv - 6
+    tau_pin = np.empty(nj)
+    for j in range(nj):
+        s = 0.0
+        for a in range(nv):
+            s += M[6 + j, a] * dv[a]
+        t = 0.0
+        for c in range(nc):
+            for k in range(3):
+                t += JcT[6 + j, 3 * c + k] * forces[c, k]
+        tau_pin[j] = (s + h[6 + j]) - t + damping[j] * v[6 + j]
+    for i in range(nj):
+        tau[i] = tau_pin[mj_from_pin[i]]
+    if total > 1e-9:
+        cop[0], cop[1] = mx / total, my / total
+    else:
+        cop[0], cop[1] = np.nan, np.nan
+    return total
+
+
+@njit(cache=True)
+def tick(
+    par, M, h, e, a_ref, v_ref, v, w,
+    J_base, R_base, log_base,
+    has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
+    n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
+    corners_in_sole, cop_x, cop_y,
+    Hd, gd, A, b, JcT, corners, cop_used, states, x, y, z,
+    damping, mj_from_pin, tau, dv, forces, cop,
+) -> tuple[int, float]:  # fmt: skip
+    """:func:`assemble`, :func:`solve_on_states` from ``states``, :func:`finish`:
+    ``(status, total vertical force [N])``; on MISS the QP data are assembled, x holds
+    a trial, and the caller solves otherwise, then calls :func:`finish` itself."""
+    status = assemble(
+        par, M, h, e, a_ref, v_ref, v, w, J_base, R_base, log_base,
+        has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
+        n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
+        corners_in_sole, cop_x, cop_y, Hd, gd, A, b, JcT, corners, cop_used,
+    )  # fmt: skip
+    if status != OK:
+        return status, 0.0
+    if not solve_on_states(Hd, gd, A, b, states, par[P_MU], par[P_HF], x, y, z):
+        return MISS, 0.0
+    total = finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop)
+    return OK, total
+
+
+def warm_up(nv: int = 18) -> None:
+    """Compile (first process) or load from numba's cache (later ones) the kernels for the
+    argument types :mod:`biped_dcm.robot.wbc` passes (Pinocchio's M and rotations are
+    Fortran-ordered), on a trivial problem, so that the first tick of a loop does not
+    pay for it (~0.2 s loading, seconds compiling)."""
+    par = np.zeros(N_PAR)
+    par[P_HF], par[P_MU], par[P_MARGIN] = 1.0, 0.5, 1e-3
+    M = np.asfortranarray(np.eye(nv))
+    R = np.asfortranarray(np.eye(3))
+    vec = np.zeros(nv)
+    J = np.zeros((6, nv))
+    s6, s3 = np.zeros(6), np.zeros(3)
+    corners_in_sole = np.array(
+        [[0.1, 0.05, 0.0], [-0.1, 0.05, 0.0], [-0.1, -0.05, 0.0], [0.1, -0.05, 0.0]]
+    )
+    for n_feet in (1, 2):
+        n = nv + 12 * n_feet
+        nc = 4 * n_feet
+        tick(
+            par, M, vec, vec, vec, vec, vec, np.ones(nv), J, R, s3,
+            False, J, s6, s3, s3, s3, s3, s3,
+            n_feet, J, s6, s3, R, J, s6, s3, R, corners_in_sole, 0.0, 0.0,
+            np.zeros((nv, nv)), np.zeros(nv), np.zeros((8, n)), np.zeros(8),
+            np.zeros((nv, 12 * n_feet)), np.zeros((nc, 3)), np.zeros(2),
+            np.zeros(nc, np.int64), np.zeros(n), np.zeros(8), np.zeros(4 * nc),
+            np.zeros(nv - 6), np.arange(nv - 6), np.zeros(nv - 6), np.zeros(nv),
+            np.zeros((nc, 3)), np.zeros(2),
+        )  # fmt: skip
+        learn_states(np.zeros(n), nv, 0.5, np.zeros(nc, np.int64))
+        x = np.zeros(n)
+        finish(
+            M,
+            vec,
+            vec,
+            np.zeros(nv - 6),
+            np.zeros((nv, 12 * n_feet)),
+            x,
+            np.zeros((nc, 3)),
+            np.arange(nv - 6),
+            np.zeros(nv - 6),
+            np.zeros(nv),
+            np.zeros((nc, 3)),
+            np.zeros(2),
+        )
