@@ -18,9 +18,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+import quadprog
 
 from biped_dcm.robot.model import SIDES, RobotModel
-from biped_dcm.robot.wbc import SwingTask, WholeBodyController
+from biped_dcm.robot.wbc import SwingTask, WbcError, WholeBodyController
 
 G = 9.81  # [m/s^2] Pinocchio's and MuJoCo's default gravity
 BOTH = ("left", "right")
@@ -365,3 +366,81 @@ def test_lip_exact_fixed_point_puts_the_lip_zmp_on_the_command(robot, sole_half,
     for _ in range(30):
         sol = exact.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
     np.testing.assert_allclose(lip_zmp(sol), cop, atol=1e-4)
+
+
+# --------------------------------------------------------------------------- the QP solve
+
+
+def quadprog_optimum(qp) -> np.ndarray:
+    """The optimum of a WbcQp by quadprog (min 1/2 x^T G x - a^T x, C^T x >= b)."""
+    C = np.hstack([qp.A.T, -qp.C.T])
+    b = np.concatenate([qp.b, np.zeros(qp.C.shape[0])])
+    return quadprog.solve_qp(qp.H, -qp.g, C, b, len(qp.b))[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_real_qp_solution_matches_quadprog_and_kkt(robot, sole_half, seed):
+    """On real problems (single support with a swing task, and the stand keyframe with an
+    off-centre CoP), the solution used equals quadprog's optimum of the same dense QP
+    to 1e-9 of its size, and is feasible (A x = b, C x <= 1e-9)."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    for args in (
+        (q, v, q_ref, ZERO, ZERO, ("left",), cop, swing),
+        (robot.q_stand, ZERO, robot.q_stand, ZERO, ZERO, BOTH,
+         stand_cops(robot, sole_half, 4, seed=seed)[seed]),
+    ):  # fmt: skip
+        wbc.solve(*args)
+        qp = wbc.last_qp()
+        np.testing.assert_allclose(qp.x, quadprog_optimum(qp), atol=1e-9 * np.abs(qp.x).max())
+        np.testing.assert_allclose(qp.A @ qp.x, qp.b, atol=1e-9 * np.abs(qp.b).max())
+        assert np.all(qp.C @ qp.x <= 1e-9)
+
+
+def test_stale_active_set_guess_still_gives_the_optimum(robot, sole_half):
+    """A controller whose remembered corner states are wrong (every corner unloaded, then
+    every pyramid row x+ active) returns the same solution as a fresh one (1e-9)."""
+    q, v, q_ref, swing, cop = moving_state(robot, 0)
+    args = (q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    fresh = WholeBodyController(robot, sole_half, lip_exact=False).solve(*args)
+    for stale in (-1, 1):
+        wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+        wbc.solve(*args)
+        wbc._last.states[:] = stale  # the workspace of this contact state
+        sol = wbc.solve(*args)
+        np.testing.assert_allclose(sol.dv, fresh.dv, atol=1e-9 * np.abs(fresh.dv).max())
+        np.testing.assert_allclose(sol.forces, fresh.forces, atol=1e-7)
+        np.testing.assert_allclose(sol.tau, fresh.tau, atol=1e-7)
+
+
+def test_two_controllers_give_bit_identical_results(robot, sole_half):
+    """The same sequence of solves on two controllers (their arrays elsewhere in memory)
+    gives bit-identical torques, accelerations, forces and CoPs."""
+    runs = []
+    for _ in range(2):
+        wbc = WholeBodyController(robot, sole_half)
+        out = []
+        for seed in range(4):
+            q, v, q_ref, swing, cop = moving_state(robot, seed)
+            sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+            out.append(np.concatenate([sol.tau, sol.dv, sol.forces.ravel(), sol.cop]))
+        runs.append(np.concatenate(out))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_degenerate_sole_raises_wbc_error(robot):
+    """A sole of zero size spans no support polygon: WbcError, not a wrong torque."""
+    wbc = WholeBodyController(robot, (0.0, 0.0), lip_exact=False)
+    q = robot.q_stand
+    with pytest.raises(WbcError, match="no support polygon"):
+        wbc.solve(q, ZERO, q, ZERO, ZERO, ("left",), np.zeros(2))
+
+
+def test_stance_must_have_one_or_two_feet(robot, sole_half):
+    """No stance foot (a flight phase) is not a problem this QP solves: WbcError."""
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    q = robot.q_stand
+    with pytest.raises(WbcError, match="one or two stance feet"):
+        wbc.solve(q, ZERO, q, ZERO, ZERO, (), np.zeros(2))
+    with pytest.raises(RuntimeError):
+        WholeBodyController(robot, sole_half).last_qp()

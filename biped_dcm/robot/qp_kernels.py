@@ -299,8 +299,11 @@ def solve_on_states(
     x: np.ndarray,
     y: np.ndarray,
     z: np.ndarray,
+    max_guesses: int = 2,
 ) -> bool:
-    """The QP's optimum on the corner ``states``, or the guess corrected once.
+    """The QP's optimum on the corner ``states``, or on the guess as corrected (up to
+    ``max_guesses`` guesses in all; the correction rule is a heuristic, not a method that
+    provably terminates, hence the bound).
 
     Args:
         Hd, gd: the acceleration block of H (nv, nv) (its lower triangle is read) and of
@@ -311,6 +314,7 @@ def solve_on_states(
         x, y, z: outputs (n,), (8,), (4 n_corners,): the optimum and its multipliers in
             the convention ``H x + g + A^T y + C^T z = 0`` (C: the pyramid rows); at an
             unloaded corner z is one non-negative decomposition of its multiplier.
+        max_guesses: bound on the guesses tried.
 
     Returns:
         True if x is the optimum (x, y, z written), False if neither guess was (x holds
@@ -330,7 +334,7 @@ def solve_on_states(
             Y[a, i] = col[a]
     u = gd.copy()
     _forward(L, nv, u)
-    for _ in range(2):
+    for _ in range(max_guesses):
         optimal, corrected = _try_states(L, Y, u, A, b, states, mu, hf, x, y, z)
         if optimal:
             return True
@@ -717,7 +721,7 @@ def tick(
     )  # fmt: skip
     if status != OK:
         return status, 0.0
-    if not solve_on_states(Hd, gd, A, b, states, par[P_MU], par[P_HF], x, y, z):
+    if not solve_on_states(Hd, gd, A, b, states, par[P_MU], par[P_HF], x, y, z, 2):
         return MISS, 0.0
     total = finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop)
     return OK, total

@@ -112,6 +112,27 @@ class WbcSolution:
     forces: np.ndarray
 
 
+@dataclass(frozen=True)
+class WbcQp:
+    """The QP of one solve, in its own units (forces / FORCE_SCALE), dense, for checks:
+    ``min 1/2 x^T H x + g^T x  s.t.  A x = b,  C x <= 0``.
+
+    Attributes:
+        H: (n, n). g: (n,). A: (8, n). b: (8,). C: (4 k, n), the friction pyramids.
+        x: the solution the controller used (n,).
+        states: the corner states it was found on (k,) (qp_kernels: -1 unloaded, else
+            the bit mask of the active pyramid rows).
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    x: np.ndarray
+    states: np.ndarray
+
+
 class WbcError(BipedDCMError):
     """The whole-body QP had no solution (a solver failure of the run)."""
 
@@ -183,6 +204,7 @@ class WholeBodyController:
         #: Ticks solved on the guessed active set / by the fallback solver.
         self.hits = 0
         self.misses = 0
+        self._last: _Workspace | None = None
 
     def _workspace(self, n_feet: int, swing: bool) -> _Workspace:
         key = (n_feet, swing)
@@ -220,7 +242,7 @@ class WholeBodyController:
         n_feet = len(stance)
         if n_feet not in (1, 2):
             raise WbcError(f"the whole-body QP needs one or two stance feet, got {stance}")
-        ws = self._workspace(n_feet, swing is not None)
+        ws = self._last = self._workspace(n_feet, swing is not None)
 
         # One Pinocchio pass: M, nle, joint Jacobians, and the joint accelerations at
         # dv = 0 (what getFrameClassicalAcceleration reads: the dJ v terms).
@@ -304,10 +326,25 @@ class WholeBodyController:
             self._fz = max(total, 0.5 * self._weight)
         return WbcSolution(tau=tau, dv=dv, cop=achieved, forces=forces)
 
+    def last_qp(self) -> WbcQp:
+        """The QP of the last :meth:`solve` (copies; raises RuntimeError before any)."""
+        ws = self._last
+        if ws is None:
+            raise RuntimeError("no QP solved yet")
+        nv = self.nv
+        H = ws.G.copy()
+        H[:nv, :nv] = ws.Hd
+        g = np.zeros(ws.n)
+        g[:nv] = ws.gd
+        return WbcQp(
+            H, g, ws.A.copy(), ws.b.copy(), -ws.C[:, 8:].T.copy(), ws.x.copy(), ws.states.copy()
+        )
+
     def _fallback(self, ws: _Workspace, stance: tuple[str, ...]) -> None:
         """The assembled QP by quadprog, into ``ws.x``; then, on the active set it found,
         exactly (the result then depends only on that discrete set, and the next tick
-        starts from it). Raises WbcError if quadprog finds the QP infeasible."""
+        starts from it). Raises WbcError if neither quadprog nor up to 64 corrections of
+        the corner states solve it."""
         nv = self.nv
         G, C, bq = ws.G, ws.C, ws.bq
         G[:nv, :nv] = ws.Hd
@@ -317,7 +354,15 @@ class WholeBodyController:
         np.negative(ws.gd, out=a[:nv])
         try:
             x = quadprog.solve_qp(G.copy(), a, C.copy(), bq.copy(), 8)[0]
-        except ValueError as exc:  # quadprog: inconsistent constraints, G not PD
+        except ValueError as exc:
+            # quadprog reports degenerate problems (pyramid rows linearly dependent at an
+            # unloaded corner) as inconsistent: the QP is feasible (f = 0 is), so go on
+            # correcting the corner states instead, a bounded number of times.
+            if kern.solve_on_states(
+                ws.Hd, ws.gd, ws.A, ws.b, ws.states, self._mu, self._h_force,
+                ws.x, ws.y, ws.z, 64,
+            ):  # fmt: skip
+                return
             raise WbcError(f"whole-body QP not solved ({exc}) with stance {stance}") from exc
         kern.learn_states(x, nv, self._mu, ws.states)
         exact = kern.solve_on_states(

@@ -1,0 +1,254 @@
+"""The compiled whole-body QP kernels (biped_dcm.robot.qp_kernels), checked independently.
+
+- the active-set solve against quadprog (Goldfarb-Idnani, another algorithm) and against
+  a dense numpy solve of the same KKT system, on random problems of the QP's structure;
+- the KKT conditions (stationarity, primal and dual feasibility, complementarity) of what
+  it returns;
+- a degenerate optimum built by hand (a corner at the pyramid's apex, one sliding) found
+  from a stale guess through the fallback route (quadprog, learn, exact re-solve);
+- the CoP clamp against :class:`biped_dcm.support.SupportPolygon`;
+- bit-identical results for inputs at different memory addresses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import quadprog
+
+from biped_dcm.robot import qp_kernels as kern
+from biped_dcm.support import SupportPolygon
+
+NV = 18
+MU = 0.7 / np.sqrt(2.0)
+HF = 0.1  # force_weight 1e-5 x FORCE_SCALE^2
+ROWS = np.array([[1.0, 0.0, -MU], [-1.0, 0.0, -MU], [0.0, 1.0, -MU], [0.0, -1.0, -MU]])
+
+
+def pyramid(nc: int) -> np.ndarray:
+    """C (4 nc, n): the friction pyramid rows, C x <= 0."""
+    C = np.zeros((4 * nc, NV + 3 * nc))
+    for c in range(nc):
+        C[4 * c : 4 * c + 4, NV + 3 * c : NV + 3 * c + 3] = ROWS
+    return C
+
+
+def random_qp(rng: np.random.Generator, nc: int):
+    """H_dv (SPD, condition up to ~1e4 like the WBC's), g_dv, and equalities shaped like
+    the WBC's: rows 0-5 the base wrench of point forces at random corner offsets r_c
+    (columns -[I; [r_c]x]) against a random dv coupling, with gravity to carry
+    (b_z < 0); rows 6, 7 the CoP at a random point p inside the corners,
+    sum f_z,c (r_c - p) = 0."""
+    n = NV + 3 * nc
+    Q = rng.normal(size=(NV, NV))
+    Hd = Q @ Q.T * 10.0 ** rng.uniform(-1, 1) + np.diag(10.0 ** rng.uniform(-1, 3, NV))
+    gd = rng.normal(0.0, 30.0, NV)
+    A = np.zeros((8, n))
+    A[:6, :NV] = rng.normal(0.0, 0.03, (6, NV))
+    r = np.column_stack([rng.uniform(-0.3, 0.3, (nc, 2)), rng.uniform(-0.01, 0.01, nc)])
+    for c in range(nc):
+        skew = np.array([[0, -r[c, 2], r[c, 1]], [r[c, 2], 0, -r[c, 0]], [-r[c, 1], r[c, 0], 0]])
+        A[:6, NV + 3 * c : NV + 3 * c + 3] = -np.vstack([np.eye(3), skew])
+    w = rng.dirichlet(np.ones(nc))
+    p = w @ r[:, :2]
+    A[6, NV + 2 :: 3] = r[:, 0] - p[0]
+    A[7, NV + 2 :: 3] = r[:, 1] - p[1]
+    b = np.zeros(8)
+    b[:6] = rng.normal(0.0, 1.0, 6)
+    b[2] = -rng.uniform(3.0, 8.0)
+    return Hd, gd, A, b
+
+
+def dense(Hd, gd, nc):
+    H = np.zeros((NV + 3 * nc, NV + 3 * nc))
+    H[:NV, :NV] = Hd
+    H[NV:, NV:] = HF * np.eye(3 * nc)
+    g = np.zeros(NV + 3 * nc)
+    g[:NV] = gd
+    return H, g
+
+
+def by_quadprog(Hd, gd, A, b, nc) -> np.ndarray:
+    """The optimum by quadprog (min 1/2 x^T G x - a^T x, C^T x >= b, meq first equal)."""
+    H, g = dense(Hd, gd, nc)
+    C = np.hstack([A.T, -pyramid(nc).T])
+    return quadprog.solve_qp(H, -g, C, np.concatenate([b, np.zeros(4 * nc)]), 8)[0]
+
+
+def kkt_on_states(Hd, gd, A, b, states, nc) -> np.ndarray:
+    """x of the KKT system of the states (unloaded corners fixed to 0, active rows as
+    equalities), by one dense numpy solve: the reference the kernel replaces."""
+    H, g = dense(Hd, gd, nc)
+    n = len(g)
+    C = pyramid(nc)
+    fixed = [NV + 3 * c + j for c in range(nc) if states[c] == -1 for j in range(3)]
+    active = [
+        4 * c + r for c in range(nc) if states[c] != -1 for r in range(4) if states[c] >> r & 1
+    ]
+    E = np.vstack([A, C[active], np.eye(n)[fixed]])
+    rhs_e = np.concatenate([b, np.zeros(len(active) + len(fixed))])
+    m = E.shape[0]
+    K = np.block([[H, E.T], [E, np.zeros((m, m))]])
+    return np.linalg.solve(K, np.concatenate([-g, rhs_e]))[:n]
+
+
+def solve_fresh(Hd, gd, A, b, nc, states=None):
+    """The kernel's answer from ``states`` (default: the optimum's, learnt from quadprog)."""
+    x, y, z = np.zeros(NV + 3 * nc), np.zeros(8), np.zeros(4 * nc)
+    if states is None:
+        states = np.zeros(nc, np.int64)
+        kern.learn_states(by_quadprog(Hd, gd, A, b, nc), NV, MU, states)
+    ok = kern.solve_on_states(Hd, gd, A, b, states, MU, HF, x, y, z)
+    return ok, x, y, z, states
+
+
+@pytest.mark.parametrize("nc", [4, 8])
+def test_active_set_solve_matches_quadprog_and_the_dense_kkt(nc):
+    """On random problems of the WBC's structure, the kernel solve on the optimum's active
+    set (learnt from quadprog) is accepted and equals quadprog's optimum and a dense numpy
+    KKT solve on the same set to 1e-9 (relative to the solution's size)."""
+    rng = np.random.default_rng(10 + nc)
+    n_active = 0
+    for _ in range(40):
+        Hd, gd, A, b = random_qp(rng, nc)
+        ok, x, _, _, states = solve_fresh(Hd, gd, A, b, nc)
+        assert ok
+        scale = np.abs(x).max()
+        np.testing.assert_allclose(x, by_quadprog(Hd, gd, A, b, nc), atol=1e-9 * scale)
+        np.testing.assert_allclose(x, kkt_on_states(Hd, gd, A, b, states, nc), atol=1e-9 * scale)
+        n_active += int(np.count_nonzero(states))
+    assert n_active > 20, "the random problems should exercise active pyramid rows"
+
+
+@pytest.mark.parametrize("nc", [4, 8])
+def test_kkt_conditions_hold(nc):
+    """x, y, z returned: H x + g + A^T y + C^T z = 0, A x = b, C x <= 0, z >= 0 and
+    z_i (C x)_i = 0 (1e-8 relative)."""
+    rng = np.random.default_rng(20 + nc)
+    C = pyramid(nc)
+    for _ in range(20):
+        Hd, gd, A, b = random_qp(rng, nc)
+        ok, x, y, z, _ = solve_fresh(Hd, gd, A, b, nc)
+        assert ok
+        H, g = dense(Hd, gd, nc)
+        grad = H @ x + g
+        tol = 1e-8 * max(np.abs(grad).max(), np.abs(g).max())
+        np.testing.assert_allclose(grad + A.T @ y + C.T @ z, 0.0, atol=tol)
+        np.testing.assert_allclose(A @ x, b, atol=1e-8 * np.abs(b).max())
+        assert np.all(C @ x <= 1e-9)
+        assert np.all(z >= -1e-9)
+        assert np.all(np.abs(z * (C @ x)) <= 1e-8 * (1.0 + np.abs(z).max()))
+
+
+def apex_problem(rng):
+    """A problem whose optimum is built by hand: corner 0 at the pyramid's apex with a
+    multiplier strictly inside the rows' cone, corner 1 sliding on row 0 (positive
+    multiplier), corners 2, 3 strictly inside their pyramids."""
+    nc = 4
+    Hd, _, A, _ = random_qp(rng, nc)
+    H, _ = dense(Hd, np.zeros(NV), nc)
+    C = pyramid(nc)
+    x = np.zeros(NV + 3 * nc)
+    x[:NV] = rng.normal(size=NV)
+    x[NV + 3 : NV + 6] = [MU * 2.0, 0.3, 2.0]  # on row 0: f_x = mu f_z
+    x[NV + 6 : NV + 9] = [0.1, -0.2, 3.0]
+    x[NV + 9 : NV + 12] = [-0.3, 0.1, 1.5]
+    y = rng.normal(size=8)
+    y[0] = 1.0 + abs(y[0])
+    z = np.zeros(4 * nc)
+    z[0:4] = [0.2, 0.5, 0.1, 0.3]  # apex: l = P^T z, strictly inside the cone
+    z[4] = 0.7
+    # No linear force cost (as in the WBC): stationarity in the forces,
+    # h_f f + A_f^T y + C_f^T z = 0, fixes row 0 of A's force columns.
+    t = -(HF * x[NV:] + C[:, NV:].T @ z)
+    A[0, NV:] = (t - A[1:, NV:].T @ y[1:]) / y[0]
+    g = -(H @ x + A.T @ y + C.T @ z)
+    np.testing.assert_allclose(g[NV:], 0.0, atol=1e-12)
+    return Hd, g[:NV], A, A @ x, x
+
+
+def test_degenerate_apex_found_from_a_stale_guess():
+    """A corner at the apex (all four pyramid rows active, linearly dependent) and a
+    sliding corner: from the stale all-free guess the kernel either finds the optimum
+    or reports failure (never a wrong optimum); the fallback route (quadprog, learn the
+    states, exact re-solve) finds it exactly, the apex corner unloaded."""
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        Hd, gd, A, b, x_opt = apex_problem(rng)
+        assert np.all(pyramid(4) @ x_opt <= 1e-12)
+        stale = np.zeros(4, np.int64)
+        ok, x, _, _, _ = solve_fresh(Hd, gd, A, b, 4, states=stale)
+        if ok:
+            np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+        x_qp = by_quadprog(Hd, gd, A, b, 4)
+        np.testing.assert_allclose(x_qp, x_opt, atol=1e-7 * np.abs(x_opt).max())
+        ok, x, _, z, states = solve_fresh(Hd, gd, A, b, 4)
+        assert ok
+        assert states[0] == kern.UNLOADED_STATE and states[1] == 1
+        assert states[2] == 0 and states[3] == 0
+        np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+        assert np.all(z >= 0.0)
+
+
+def test_wrong_guess_is_not_accepted():
+    """Guessing every corner unloaded when the optimum loads them all fails the dual
+    check (the kernel returns False, or corrects the guess to the optimum)."""
+    rng = np.random.default_rng(4)
+    Hd, gd, A, b, x_opt = apex_problem(rng)
+    ok, x, _, _, _ = solve_fresh(Hd, gd, A, b, 4, states=np.full(4, -1, np.int64))
+    if ok:
+        np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+
+
+def test_clamp_matches_support_polygon():
+    """clamp_to_hull equals SupportPolygon(points).clamp(p, 1e-3).zmp to 1e-12 m for two
+    random soles' corners (8 points, often overlapping hulls) and points inside, near
+    and outside the hull, and for one sole's 4 corners."""
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        soles = 1 if trial % 3 == 0 else 2
+        pts = []
+        for _ in range(soles):
+            c = rng.uniform(-0.15, 0.15, 2)
+            yaw = rng.uniform(-0.5, 0.5)
+            R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+            local = np.array([[0.1, 0.05], [-0.1, 0.05], [-0.1, -0.05], [0.1, -0.05]])
+            pts.append(c + local @ R.T)
+        pts = np.vstack(pts)
+        p = rng.uniform(-0.3, 0.3, 2)
+        expected = SupportPolygon(pts).clamp(p, 1e-3).zmp
+        corners = np.column_stack([pts, np.zeros(len(pts))])
+        ok, x, y = kern.clamp_to_hull(corners, float(p[0]), float(p[1]), 1e-3)
+        assert ok
+        np.testing.assert_allclose([x, y], expected, atol=1e-12)
+
+
+def test_clamp_reports_a_degenerate_hull():
+    """Collinear corners span no polygon: the clamp says so instead of returning a point."""
+    pts = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    ok, _, _ = kern.clamp_to_hull(pts, 0.0, 0.0, 1e-3)
+    assert not ok
+
+
+def test_results_do_not_depend_on_memory_layout():
+    """The same problem in arrays at different 8-byte offsets gives bit-identical x, y, z
+    (no alignment-dependent kernels)."""
+    rng = np.random.default_rng(6)
+    Hd, gd, A, b = random_qp(rng, 8)
+    ok, x0, y0, z0, states = solve_fresh(Hd, gd, A, b, 8)
+    assert ok
+
+    def shifted(a, k):
+        raw = np.empty(a.size + 8)
+        out = raw[k : k + a.size].reshape(a.shape)
+        out[...] = a
+        return out
+
+    for k in range(1, 8):
+        st = states.copy()
+        x, y, z = shifted(np.zeros_like(x0), k), shifted(np.zeros(8), k), np.zeros_like(z0)
+        ok = kern.solve_on_states(
+            shifted(Hd, k), shifted(gd, k), shifted(A, k), shifted(b, k), st, MU, HF, x, y, z
+        )
+        assert ok
+        assert np.array_equal(x, x0) and np.array_equal(y, y0) and np.array_equal(z, z0)
