@@ -756,6 +756,12 @@ def warm_up(nv: int = 18) -> None:
             np.zeros((nc, 3)), np.zeros(2),
         )  # fmt: skip
         learn_states(np.zeros(n), nv, 0.5, np.zeros(nc, np.int64))
+        A = np.zeros((8, n))
+        A[:6, :6] = np.eye(6)
+        solve_on_states(
+            np.eye(nv), np.zeros(nv), A, np.zeros(8), np.zeros(nc, np.int64), 0.5, 1.0,
+            np.zeros(n), np.zeros(8), np.zeros(4 * nc), 2,
+        )  # fmt: skip
         x = np.zeros(n)
         finish(
             M,

@@ -366,7 +366,7 @@ class WholeBodyController:
             raise WbcError(f"whole-body QP not solved ({exc}) with stance {stance}") from exc
         kern.learn_states(x, nv, self._mu, ws.states)
         exact = kern.solve_on_states(
-            ws.Hd, ws.gd, ws.A, ws.b, ws.states, self._mu, self._h_force, ws.x, ws.y, ws.z
+            ws.Hd, ws.gd, ws.A, ws.b, ws.states, self._mu, self._h_force, ws.x, ws.y, ws.z, 2
         )
         if not exact:
             ws.x[:] = x
