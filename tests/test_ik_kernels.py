@@ -123,7 +123,7 @@ def test_damped_solve_into_matches_damped_solve():
     """damped_solve_into equals damped_solve: plain LU when well conditioned, the damped
     least-squares solution below the threshold and at exactly singular matrices."""
     rng = np.random.default_rng(24)
-    scratch = np.empty(kernels.SOLVE_SCRATCH)
+    scratch, iscratch = np.empty(kernels.SOLVE_SCRATCH), np.empty(12, np.int64)
     damped = 0
     for trial in range(300):
         A = rng.normal(size=(6, 6))
@@ -133,7 +133,7 @@ def test_damped_solve_into_matches_damped_solve():
             A[:, 5] = A[:, 4]  # exactly singular (a zero pivot, or nearly)
         B = rng.normal(size=(6, 1 + trial % 7))
         X = np.empty_like(B)
-        kernels.damped_solve_into(A, B, X, THRESHOLD, THRESHOLD, scratch)
+        kernels.damped_solve_into(A, B, X, THRESHOLD, THRESHOLD, scratch, iscratch)
         ref = damped_solve(A, B, THRESHOLD, THRESHOLD)
         s = gecon(A)
         if s < THRESHOLD:  # both solve A A^T + l^2 I: rounding amplified by its condition
@@ -146,7 +146,7 @@ def test_damped_solve_into_matches_damped_solve():
         np.testing.assert_allclose(X, ref, rtol=0, atol=tol)
         assert np.all(np.isfinite(X))
     assert damped > 150
-    kernels.damped_solve_into(np.zeros((6, 6)), B, X, THRESHOLD, THRESHOLD, scratch)
+    kernels.damped_solve_into(np.zeros((6, 6)), B, X, THRESHOLD, THRESHOLD, scratch, iscratch)
     np.testing.assert_array_equal(X, damped_solve(np.zeros((6, 6)), B, THRESHOLD, THRESHOLD))
 
 
@@ -155,14 +155,16 @@ def test_kernel_step_equals_eq39_step(robot, ik, stance):
     """eq39_into equals eq39_step (1e-12) at random postures, half of them with a straight or
     nearly straight knee where the damped inverse takes over."""
     rng = np.random.default_rng(25 + SIDES.index(stance))
-    dq, scratch = np.empty(12), np.empty(kernels.EQ39_SCRATCH)
+    dq, scratch, iscratch = np.empty(12), np.empty(kernels.EQ39_SCRATCH), np.empty(12, np.int64)
     damped = 0
     for trial in range(100):
         knee = None if trial % 2 else float(rng.choice((0.0, 1e-6, 1e-3, 0.03, 0.08)))
         k = ik.limb_kinematics(random_posture(robot, rng, knee), stance)
         e = rng.normal(scale=0.02, size=12)
         ref = eq39_step(k, e, ik.damping)
-        kernels.eq39_into(k.J1, k.J2, k.Jc1, k.Jc2, k.com, k.r1, k.r2, e, *ik.damping, dq, scratch)
+        kernels.eq39_into(
+            k.J1, k.J2, k.Jc1, k.Jc2, k.com, k.r1, k.r2, e, *ik.damping, dq, scratch, iscratch
+        )
         np.testing.assert_allclose(dq, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
         damped += gecon(k.J2) < THRESHOLD
     assert damped >= 10

@@ -365,6 +365,7 @@ class WholeBodyIK:
         self._q_eval = np.full(model.nq, np.nan)
         self._q_out = self._q.copy()
         # Pinocchio's output arrays, which its algorithms rewrite in place (views).
+        self._fid_left, self._fid_right = fids["left"], fids["right"]
         self._pass()
         self._views = (
             data.J,
@@ -381,10 +382,10 @@ class WholeBodyIK:
     def _pass(self) -> None:
         """The Pinocchio pass at ``self._q`` (base at the identity): joint Jacobians, the
         sole placements, the COM and its Jacobian, into ``self._data``."""
-        m, d, fids = self._model, self._data, self.robot.sole_frame_ids
+        m, d = self._model, self._data
         pin.computeJointJacobians(m, d, self._q)
-        pin.updateFramePlacement(m, d, fids["left"])
-        pin.updateFramePlacement(m, d, fids["right"])
+        pin.updateFramePlacement(m, d, self._fid_left)
+        pin.updateFramePlacement(m, d, self._fid_right)
         pin.jacobianCenterOfMass(m, d, True)
 
     def _in_base(self, joints: np.ndarray, stance: str) -> LimbKinematics:
@@ -527,21 +528,21 @@ class WholeBodyIK:
         while status == kernels.NEED_PASS:
             self._pass()
             status = kernels.resume(ws, iws, q, q_eval, *views, q_out)
-        errors = np.sqrt(ws[kernels.W_ERR2 : kernels.W_ERR2 + 4]).tolist()
+        out = ws[kernels.W_ERRORS :].tolist()  # four residual norms, then the history
         iterations = int(iws[kernels.I_ITERATIONS])
         if status == kernels.CONVERGED:
-            n = int(iws[kernels.I_HISTORY])
             return IKResult(
                 q=q_out.copy(),
                 iterations=iterations,
-                com_error=errors[1],
-                swing_position_error=errors[2],
-                swing_rotation_error=errors[3],
-                base_rotation_error=errors[0],
-                history=tuple(ws[kernels.W_HISTORY : kernels.W_HISTORY + n].tolist()),
+                com_error=out[1],
+                swing_position_error=out[2],
+                swing_rotation_error=out[3],
+                base_rotation_error=out[0],
+                history=tuple(out[4 : 5 + iterations]),
             )
         joints = ws[kernels.W_JOINTS : kernels.W_JOINTS + 12].copy()
-        self._fail(joints, stance, np.array(errors), time, iterations, _REASONS[status])
+        errors = np.array(out[:4])
+        self._fail(joints, stance, errors, time, iterations, _REASONS[status])
 
     def _fail(self, joints, stance, errors, time, iterations, reason: str) -> None:
         worst = int(np.argmax(errors / self._tol))

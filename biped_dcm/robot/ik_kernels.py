@@ -81,12 +81,16 @@ W_NORM = 135  # residual norm at the current joints
 W_ALPHA = 136  # step scale
 W_BASE = 137  # (12) R_o^T (9, row-major) and p_o (3) at the current joints
 W_BASE_TRIAL = 149  # (12)
-W_SCRATCH = 161  # (STEP_SCRATCH) the step's matrices
+W_ROT_SCRATCH = 161  # (18) two 3 x 3 products
+W_SCRATCH = 179  # (STEP_SCRATCH) the step's matrices
 # Scratch lengths: damped_solve_into (n = 6, k <= 7), eq39_into, the step's Jacobians.
 SOLVE_SCRATCH = 2 * 36 + 2 * 6 + 42
 EQ39_SCRATCH = 132 + SOLVE_SCRATCH
 STEP_SCRATCH = 108 + EQ39_SCRATCH
-W_HISTORY = W_SCRATCH + STEP_SCRATCH  # (max_iterations + 1) residual norms
+# The result, read by Python in one piece: the four residual norms at the current joints,
+# then the residual-norm history (max_iterations + 1).
+W_ERRORS = W_SCRATCH + STEP_SCRATCH  # (4)
+W_HISTORY = W_ERRORS + 4
 
 # Layout of the integer workspace ``iws``.
 I_STANCE = 0  # 0: left leg is limb 1, 1: right
@@ -100,7 +104,8 @@ I_ITERATIONS = 7
 I_HALVINGS = 8  # halvings of the current step so far
 I_PHASE = 9  # 0: evaluating the initial guess, 1: a trial step
 I_HISTORY = 10  # values in the history
-I_SIZE = 11
+I_SCRATCH = 11  # (12) pivots and signs of the 6 x 6 solves
+I_SIZE = 23
 
 
 def workspace_size(max_iterations: int) -> int:
@@ -401,6 +406,7 @@ def damped_solve_into(
     threshold: float,
     max_damping: float,
     scratch: np.ndarray,
+    iscratch: np.ndarray,
 ) -> None:
     """``X = A^-1 B``, damped near singularity: :func:`~biped_dcm.robot.ik.damped_solve`.
 
@@ -411,15 +417,15 @@ def damped_solve_into(
 
     Args:
         A: ``(n, n)``, n <= 6, not modified. B: ``(n, k)``. X: ``(n, k)`` output (not B).
-        scratch: ``(2 n n + 2 n + n k,)`` or longer.
+        scratch: ``(2 n n + 2 n + n k,)`` float64 or longer; iscratch: ``(2 n,)`` int64.
     """
     n, m = B.shape
     LU = scratch[: n * n].reshape((n, n))
     M = scratch[n * n : 2 * n * n].reshape((n, n))
     x = scratch[2 * n * n : 2 * n * n + n]
     v = scratch[2 * n * n + n : 2 * n * n + 2 * n]
-    piv = np.empty(n, dtype=np.int64)
-    isgn = np.empty(n, dtype=np.int64)
+    piv = iscratch[:n]
+    isgn = iscratch[n : 2 * n]
     for i in range(n):
         for j in range(n):
             LU[i, j] = A[i, j]
@@ -476,11 +482,12 @@ def eq39_into(
     max_damping: float,
     dq: np.ndarray,
     scratch: np.ndarray,
+    iscratch: np.ndarray,
 ) -> None:
     """The eq. (39) update ``dq = [dq1, dq2]`` (12,) [rad]: :func:`~biped_dcm.robot.ik.eq39_step`.
 
     Same arguments as the reference (the :class:`~biped_dcm.robot.ik.LimbKinematics`
-    fields, one frame), ``scratch``: (EQ39_SCRATCH,) or longer.
+    fields, one frame); ``scratch``: (EQ39_SCRATCH,) float64, ``iscratch``: (12,) int64.
     """
     rhs = scratch[0:42].reshape((6, 7))
     Y = scratch[42:84].reshape((6, 7))
@@ -500,7 +507,7 @@ def eq39_into(
         rhs[3, j + 1] = w0
         rhs[4, j + 1] = w1
         rhs[5, j + 1] = w2
-    damped_solve_into(J2, rhs, Y, threshold, max_damping, solve_scratch)  # [a, B]
+    damped_solve_into(J2, rhs, Y, threshold, max_damping, solve_scratch, iscratch)  # [a, B]
     # J_t = [c - r1]x J_w1 - J_v1 + J_c1 + J_c2 B, and b1 = [dc - J_c2 a; e_o].
     c0, c1, c2 = com[0] - r1[0], com[1] - r1[1], com[2] - r1[2]
     for j in range(6):
@@ -523,7 +530,7 @@ def eq39_into(
             acc += Jc2[i, k] * Y[k, 0]
         b1[i, 0] = e[3 + i] - acc
         b1[3 + i, 0] = e[i]
-    damped_solve_into(A1, b1, x1, threshold, max_damping, solve_scratch)
+    damped_solve_into(A1, b1, x1, threshold, max_damping, solve_scratch, iscratch)
     for i in range(6):
         dq[i] = x1[i, 0]
     for i in range(6):
@@ -639,8 +646,8 @@ def _residual(
             (Ro_T[0, i] * r1[0] + Ro_T[1, i] * r1[1]) + Ro_T[2, i] * r1[2]
         )
     e = ws[W_E_TRIAL : W_E_TRIAL + 12]
-    tmp = np.empty((3, 3))
-    tmp2 = np.empty((3, 3))
+    tmp = ws[W_ROT_SCRATCH : W_ROT_SCRATCH + 9].reshape((3, 3))
+    tmp2 = ws[W_ROT_SCRATCH + 9 : W_ROT_SCRATCH + 18].reshape((3, 3))
     Rb = ws[W_BASE_ROT : W_BASE_ROT + 9].reshape((3, 3))
     _matmul3(Ro_T, Rb, tmp)
     log3(tmp, e[0:3])
@@ -710,6 +717,7 @@ def _step(
         ws[W_MAX_DAMPING],
         ws[W_DQ : W_DQ + 12],
         s[108:],
+        iws[I_SCRATCH : I_SCRATCH + 12],
     )
 
 
@@ -761,6 +769,7 @@ def resume(
             ws[W_BASE + i] = ws[W_BASE_TRIAL + i]
         for i in range(4):
             ws[W_ERR2 + i] = e2[i]
+            ws[W_ERRORS + i] = math.sqrt(e2[i])
         ws[W_NORM] = norm
         ws[W_HISTORY + iws[I_HISTORY]] = norm
         iws[I_HISTORY] += 1
@@ -798,7 +807,7 @@ def _trial(ws: np.ndarray) -> None:
 @numba.njit(cache=True)
 def _write_solution(ws: np.ndarray, iws: np.ndarray, q_out: np.ndarray) -> None:
     """``q_out``: base position p_o, quaternion of R_o (x y z w), the joints."""
-    Ro = np.empty((3, 3))
+    Ro = ws[W_ROT_SCRATCH : W_ROT_SCRATCH + 9].reshape((3, 3))
     for i in range(3):
         for j in range(3):
             Ro[i, j] = ws[W_BASE + 3 * j + i]
