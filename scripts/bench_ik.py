@@ -6,9 +6,12 @@ The walking reference is the section-4 plan in the robot's frame (footprints (0,
 1 and the other foot swings from its previous footprint (step 0: beside the first one) to
 footprint k+1 (last step: beside the last footprint) on a
 :class:`~biped_dcm.swing.SwingTrajectory`; the stance switches at the step boundaries.
-All targets are built before timing; only :meth:`WholeBodyIK.solve` is timed, one
-``perf_counter`` pair per tick. Each repetition replays the whole walk from the same
-converged start. Prints figures only; writes nothing.
+All targets are built before timing; only the solver is timed, one ``perf_counter`` pair
+per tick: :meth:`WholeBodyIK.solve_trusted` (the closed loop's 1 kHz path, targets as
+arrays, as ``backends/mujoco.py`` passes them) and :meth:`WholeBodyIK.solve` (plus the
+checks of ``q_init``). Each repetition replays the whole walk from the same converged start;
+one untimed replay first (the compiled kernels' one-time load or compilation). Prints
+figures only; writes nothing.
 """
 
 from __future__ import annotations
@@ -49,6 +52,38 @@ def walking_targets(step_time: float, com_height: float, dt: float) -> list[IKTa
     return targets
 
 
+def replay(ik: WholeBodyIK, targets: list[IKTargets], q_start: np.ndarray, trusted: bool):
+    """``(us per tick, iterations per tick)`` of one replay of the walk."""
+    times, iterations = [], []
+    q = q_start
+    if trusted:
+        args = [
+            (
+                t.stance,
+                t.stance_sole.rotation.copy(),
+                t.stance_sole.translation.copy(),
+                t.com,
+                t.swing_sole.rotation.copy(),
+                t.swing_sole.translation.copy(),
+            )
+            for t in targets
+        ]
+        for a in args:
+            t0 = time.perf_counter()
+            res = ik.solve_trusted(*a, q)
+            times.append(time.perf_counter() - t0)
+            iterations.append(res.iterations)
+            q = res.q
+    else:
+        for t in targets:
+            t0 = time.perf_counter()
+            res = ik.solve(t, q)
+            times.append(time.perf_counter() - t0)
+            iterations.append(res.iterations)
+            q = res.q
+    return np.array(times) * 1e6, np.array(iterations)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repetitions", type=int, default=5, help="replays of the walk")
@@ -62,18 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     targets = walking_targets(args.step_time, args.com_height, args.dt)
     q_start = ik.solve(targets[0], robot.q_stand).q
 
-    times, iterations = [], []
-    for _ in range(args.repetitions):
-        q = q_start
-        for t in targets:
-            t0 = time.perf_counter()
-            res = ik.solve(t, q)
-            times.append(time.perf_counter() - t0)
-            iterations.append(res.iterations)
-            q = res.q
-    us = np.array(times) * 1e6
-    its = np.array(iterations)
-    moved = its > 0
+    figures = {}
+    for trusted in (True, False):
+        replay(ik, targets, q_start, trusted)  # untimed
+        runs = [replay(ik, targets, q_start, trusted) for _ in range(args.repetitions)]
+        figures[trusted] = tuple(np.concatenate(x) for x in zip(*runs, strict=True))
     t0 = time.perf_counter()
     for t in targets[:1000]:
         IKTargets(t.stance, t.stance_sole, t.com, t.swing_sole)
@@ -83,18 +111,22 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(targets)} ticks x {args.repetitions} repetitions "
         f"({len(FOOTPRINTS)} steps, T = {args.step_time} s, dt = {args.dt * 1e3:g} ms)"
     )
-    print(
-        f"us per tick:       median {np.median(us):.1f}, p90 {np.percentile(us, 90):.1f}, "
-        f"max {us.max():.1f}"
-    )
-    print(
-        f"iterations / tick: median {np.median(its):.0f}, max {its.max()}, "
-        f"histogram {np.bincount(its).tolist()}"
-    )
-    print(
-        f"us per iteration:  {np.median(us[moved] / its[moved]):.1f} (median of tick time / "
-        "iterations; includes the final convergence check)"
-    )
+    for trusted, label in ((True, "solve_trusted"), (False, "solve")):
+        us, its = figures[trusted]
+        moved = its > 0
+        print(f"{label}:")
+        print(
+            f"  us per tick:       median {np.median(us):.1f}, p90 {np.percentile(us, 90):.1f}, "
+            f"max {us.max():.1f}"
+        )
+        print(
+            f"  iterations / tick: median {np.median(its):.0f}, max {its.max()}, "
+            f"histogram {np.bincount(its).tolist()}"
+        )
+        print(
+            f"  us per iteration:  {np.median(us[moved] / its[moved]):.1f} (median of tick time"
+            " / iterations; includes the final convergence check)"
+        )
     print(f"us per IKTargets construction (not in the figures above): {build_us:.1f}")
     return 0
 
