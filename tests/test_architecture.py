@@ -13,7 +13,6 @@ ALLOWED = {
     "mujoco": ("robot/model.py", "backends/mujoco.py", "backends/mujoco_view.py"),
     # The MuJoCo backend hands Pinocchio poses (pin.SE3) to the IK in robot/.
     "pinocchio": ("robot/", "backends/mujoco.py"),
-    "proxsuite": ("robot/wbc.py",),
     "quadprog": ("robot/",),
     # Compiled kernels of the 1 kHz loop (IK step, whole-body QP) live beside their users.
     "numba": ("robot/",),
@@ -46,10 +45,10 @@ def test_the_method_modules_are_numpy_only():
     """The paper's math (LIP, planner, controllers, support, swing, gait) imports no simulator."""
     for name in ("lip", "planner", "controllers", "support", "swing", "gait"):
         libs = _imports(PACKAGE / f"{name}.py")
-        assert not libs & {"mujoco", "pinocchio", "rerun", "proxsuite"}, name
+        assert not libs & {"mujoco", "pinocchio", "rerun", "quadprog", "numba"}, name
 
 
 def test_the_loop_and_cli_know_no_simulator():
     """The closed loop and the CLI import no simulator library at module level."""
     for name in ("loop.py", "cli.py", "results.py", "scenario.py"):
-        assert not _imports(PACKAGE / name) & {"mujoco", "pinocchio", "proxsuite"}, name
+        assert not _imports(PACKAGE / name) & {"mujoco", "pinocchio", "quadprog", "numba"}, name

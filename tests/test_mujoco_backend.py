@@ -363,41 +363,22 @@ def comparable(result: dict) -> dict:
     return r
 
 
-def assert_same_json(a, b, path: str = "") -> None:
-    """Same structure and non-float values; floats equal to 1e-9 (relative or absolute)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), path
-        for k in a:
-            assert_same_json(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list):
-        assert isinstance(b, list) and len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            assert_same_json(x, y, f"{path}[{i}]")
-    elif isinstance(a, float) and not isinstance(b, bool):
-        assert b == pytest.approx(a, rel=1e-9, abs=1e-9), path
-    else:
-        assert a == b, path
-
-
 def test_same_scenario_twice_gives_the_same_results(walk):
-    """A second run of the walk (without the spy) gives the same results JSON, wall-clock
-    entries aside, and the same logged trajectories, to 1e-9.
+    """A second run of the walk in the same process (without the spy) gives the same
+    results JSON, wall-clock entries aside, and the same logged trajectories, bit for bit.
 
-    Not bit for bit: proxsuite 0.8's dense solver returns results that differ by ~1e-14
-    for the identical problem in fresh QP objects (it depends on memory addresses), so two
-    runs, in one process or in two, differ in the last bits. The stable closed loop keeps
-    that at rounding level: 1e-9 is five orders above it and far below every threshold.
+    (Across processes: tests/test_scenarios.py reruns scenarios in a fresh process. Every
+    solve on the loop's path is either Pinocchio's, MuJoCo's, or a compiled kernel of
+    plain loops, so no result depends on how numpy happened to align an array.)
     """
     sc = scenario()
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
-    assert_same_json(comparable(summarize(log)), comparable(walk.result))
+    assert comparable(summarize(log)) == comparable(walk.result)
     n = log.ticks
     assert n == walk.log.ticks
     assert log.fell == walk.log.fell
     for name in ("dcm_measured", "com_measured", "zmp_command", "cop", "saturated"):
-        np.testing.assert_allclose(
-            getattr(log, name)[:n], getattr(walk.log, name)[:n], rtol=0, atol=1e-9
-        )
+        np.testing.assert_array_equal(getattr(log, name)[:n], getattr(walk.log, name)[:n])
 
 
 # --------------------------------------------------------------------------- acceptance

@@ -7,6 +7,8 @@ as CI and users run it); each scenario is then one test case, so a failure names
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -88,3 +90,36 @@ def test_paper_claims_on_the_full_robot(suite):
     for kind in ("end_of_step", "tracking", "open_loop"):
         big = suite[f"push_too_big_{kind}"]
         assert big["fell"] and big["fall_reason"] and big["fall_time"] > 1.55
+
+
+#: Results that are wall-clock measurements or file names, not outcomes of the simulation.
+_NOT_SIMULATED = {"wall_time", "realtime_factor", "time_per_tick_us", "recording"}
+
+
+def _simulated(result: dict) -> dict:
+    """The results JSON without its wall-clock entries and file names (recursively)."""
+    if isinstance(result, dict):
+        return {k: _simulated(v) for k, v in result.items() if k not in _NOT_SIMULATED}
+    if isinstance(result, list):
+        return [_simulated(v) for v in result]
+    if isinstance(result, float) and result != result:
+        return "NaN"  # equal to itself, unlike the float
+    return result
+
+
+@pytest.mark.parametrize("name", ["push_forward_tracking", "walk_section4_end_of_step"])
+def test_a_scenario_run_again_in_a_new_process_gives_identical_results(suite, name, tmp_path):
+    """Deterministic: ``biped-dcm run`` in a fresh process (no recording) reproduces the
+    suite's run of the scenario (a ``check`` worker process, recording on) exactly: every
+    float of the results JSON bit for bit, wall-clock entries aside. The README's main job
+    and a walk whose QP falls back from its active-set guess on some ticks."""
+    out = tmp_path / f"{name}.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "biped_dcm.cli", "run", str(ROOT / "scenarios" / f"{name}.toml"),
+         "--no-rrd", "--json", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    again = _simulated(json.loads(out.read_text()))
+    first = _simulated(suite[name])
+    assert again == first
