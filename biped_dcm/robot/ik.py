@@ -376,6 +376,21 @@ class WholeBodyIK:
             data.oMf[fids["right"]].translation,
             data.oMf[fids["right"]].rotation,
         )
+        self._state = (ws, iws, self._q, self._q_eval)
+        self._resume_args = (*self._state, *self._views, self._q_out)
+        # Compile, or load from numba's cache, now rather than at the first tick: a solve
+        # at the neutral posture's own targets (no iteration; the kernels are compiled whole).
+        q = self._q
+        res = self.solve_trusted(
+            "left",
+            data.oMf[fids["left"]].rotation.copy(),
+            data.oMf[fids["left"]].translation.copy(),
+            data.com[0].copy(),
+            data.oMf[fids["right"]].rotation.copy(),
+            data.oMf[fids["right"]].translation.copy(),
+            q.copy(),
+        )
+        assert res.iterations == 0 and np.array_equal(res.q[7:], q[7:]), res
 
     # ------------------------------------------------------------------ kinematics
 
@@ -507,7 +522,6 @@ class WholeBodyIK:
         scaled so that no joint moves more than ``max_joint_step``, and halve it (at most
         ``max_halvings`` times) until the clipped trial point lowers the residual norm.
         """
-        ws, iws, q, q_eval = self._ws, self._iws, self._q, self._q_eval
         if kernels.start(
             self._stance_index[stance],
             stance_rotation,
@@ -517,22 +531,18 @@ class WholeBodyIK:
             swing_position,
             base_rotation,
             q_init,
-            ws,
-            iws,
-            q,
-            q_eval,
+            *self._state,
         ):
             self._pass()
-        views, q_out = self._views, self._q_out
-        status = kernels.resume(ws, iws, q, q_eval, *views, q_out)
+        status = kernels.resume(*self._resume_args)
         while status == kernels.NEED_PASS:
             self._pass()
-            status = kernels.resume(ws, iws, q, q_eval, *views, q_out)
-        out = ws[kernels.W_ERRORS :].tolist()  # four residual norms, then the history
-        iterations = int(iws[kernels.I_ITERATIONS])
+            status = kernels.resume(*self._resume_args)
+        out = self._ws[kernels.W_ERRORS :].tolist()  # four residual norms, then the history
+        iterations = int(self._iws[kernels.I_ITERATIONS])
         if status == kernels.CONVERGED:
             return IKResult(
-                q=q_out.copy(),
+                q=self._q_out.copy(),
                 iterations=iterations,
                 com_error=out[1],
                 swing_position_error=out[2],
@@ -540,7 +550,7 @@ class WholeBodyIK:
                 base_rotation_error=out[0],
                 history=tuple(out[4 : 5 + iterations]),
             )
-        joints = ws[kernels.W_JOINTS : kernels.W_JOINTS + 12].copy()
+        joints = self._ws[kernels.W_JOINTS : kernels.W_JOINTS + 12].copy()
         errors = np.array(out[:4])
         self._fail(joints, stance, errors, time, iterations, _REASONS[status])
 

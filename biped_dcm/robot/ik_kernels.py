@@ -29,6 +29,7 @@ import math
 
 import numba
 import numpy as np
+from numba import types
 
 __all__ = [
     "CONVERGED",
@@ -551,6 +552,44 @@ def _copy_rot(R: np.ndarray, ws: np.ndarray, at: int) -> None:
 
 
 @numba.njit(cache=True)
+def _leg_offsets(iws: np.ndarray) -> tuple[int, int]:
+    """First q index of limb 1 and of limb 2."""
+    if iws[I_STANCE] == 0:
+        return iws[I_Q_LEFT], iws[I_Q_RIGHT]
+    return iws[I_Q_RIGHT], iws[I_Q_LEFT]
+
+
+@numba.njit(cache=True)
+def _set_trial(ws: np.ndarray, iws: np.ndarray, q_pin: np.ndarray, q_eval: np.ndarray) -> bool:
+    """Clip ``ws[W_TRIAL]`` into the limits, write it into ``q_pin``; True if it needs a pass."""
+    q1, q2 = _leg_offsets(iws)
+    q0 = min(iws[I_Q_LEFT], iws[I_Q_RIGHT])
+    changed = False
+    for limb, qs in ((0, q1), (1, q2)):
+        for i in range(6):
+            lim = qs - q0 + i
+            x = min(max(ws[W_TRIAL + 6 * limb + i], ws[W_LOWER + lim]), ws[W_UPPER + lim])
+            ws[W_TRIAL + 6 * limb + i] = x
+            q_pin[qs + i] = x
+            if not q_eval[qs + i] == x:  # NaN in q_eval: never evaluated
+                changed = True
+    return changed
+
+
+# The targets come in any layout (SE3 views are Fortran-ordered, copies C-ordered, the
+# identity read-only): one compiled version for all, instead of one per combination.
+_ANY2 = types.Array(types.float64, 2, "A", readonly=True)
+_ANY1 = types.Array(types.float64, 1, "A", readonly=True)
+_VEC = types.float64[::1]
+
+
+@numba.njit(
+    types.int64(
+        types.int64, _ANY2, _ANY1, _ANY1, _ANY2, _ANY1, _ANY2, _ANY1,
+        _VEC, types.int64[::1], _VEC, _VEC,
+    ),
+    cache=True,
+)  # fmt: skip
 def start(
     stance: int,
     stance_rotation: np.ndarray,
@@ -587,31 +626,6 @@ def start(
         ws[W_TRIAL + i] = q_init[q1 + i]
         ws[W_TRIAL + 6 + i] = q_init[q2 + i]
     return 1 if _set_trial(ws, iws, q_pin, q_eval) else 0
-
-
-@numba.njit(cache=True)
-def _leg_offsets(iws: np.ndarray) -> tuple[int, int]:
-    """First q index of limb 1 and of limb 2."""
-    if iws[I_STANCE] == 0:
-        return iws[I_Q_LEFT], iws[I_Q_RIGHT]
-    return iws[I_Q_RIGHT], iws[I_Q_LEFT]
-
-
-@numba.njit(cache=True)
-def _set_trial(ws: np.ndarray, iws: np.ndarray, q_pin: np.ndarray, q_eval: np.ndarray) -> bool:
-    """Clip ``ws[W_TRIAL]`` into the limits, write it into ``q_pin``; True if it needs a pass."""
-    q1, q2 = _leg_offsets(iws)
-    q0 = min(iws[I_Q_LEFT], iws[I_Q_RIGHT])
-    changed = False
-    for limb, qs in ((0, q1), (1, q2)):
-        for i in range(6):
-            lim = qs - q0 + i
-            x = min(max(ws[W_TRIAL + 6 * limb + i], ws[W_LOWER + lim]), ws[W_UPPER + lim])
-            ws[W_TRIAL + 6 * limb + i] = x
-            q_pin[qs + i] = x
-            if not q_eval[qs + i] == x:  # NaN in q_eval: never evaluated
-                changed = True
-    return changed
 
 
 @numba.njit(cache=True)
