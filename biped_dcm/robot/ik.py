@@ -37,12 +37,18 @@ The paper writes ``0`` for ``e_o`` (upright trunk, ``w_o = -J_w1 q1' = 0``); kee
 residual there makes the update the Newton step of the twelve equations, so a tilted
 initial guess is corrected too and convergence is quadratic. The solver evaluates the
 equations in the pelvis frame (they are rotation-covariant, ``[R v]x = R [v]x R^T``), which
-saves rotating the Jacobians. Both 6 x 6 systems are solved by LU (LAPACK ``gesv``); near a
-singularity (a straight knee) a damped least-squares inverse takes over
-(:func:`damped_solve`). A step is capped (``max_joint_step``), clipped into the joint limits
-(the knee never goes below 0) and halved until the residual norm decreases; if it cannot
-decrease, or ``max_iterations`` are spent, :class:`~biped_dcm.errors.IKError` names the
-target furthest beyond its tolerance.
+saves rotating the Jacobians. Both 6 x 6 systems are solved by LU; near a singularity (a
+straight knee) a damped least-squares inverse takes over (:func:`damped_solve`; its
+singularity measure, a 1-norm, is not rotation invariant, so the frame is part of the
+definition: the pelvis frame). A step is capped (``max_joint_step``), clipped into the joint
+limits (the knee never goes below 0) and halved until the residual norm decreases; if it
+cannot decrease, or ``max_iterations`` are spent, :class:`~biped_dcm.errors.IKError` names
+the target furthest beyond its tolerance.
+
+Implementation. :class:`WholeBodyIK` runs the Pinocchio pass in Python and everything else
+in compiled kernels (:mod:`biped_dcm.robot.ik_kernels`: no BLAS, bit-identical across
+processes). :func:`eq39_step` and :func:`damped_solve` (numpy, LAPACK) are the readable
+reference of the same step; the tests hold the kernels to them.
 
 Double support: either leg may be limb 1; pass the other sole's fixed pose as
 ``swing_sole``. The constraint set, hence the solution, is the same either way.

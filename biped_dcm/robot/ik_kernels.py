@@ -16,8 +16,9 @@ OpenBLAS, see :mod:`biped_dcm.robot.linalg`).
 
 The readable reference of the same mathematics is :func:`~biped_dcm.robot.ik.eq39_step` /
 :func:`~biped_dcm.robot.ik.damped_solve` (LAPACK); the tests compare the two.
-:func:`damped_solve_into` keeps the reference's meaning: the LU of ``gesv``, and as the
-singularity measure ``s`` LAPACK ``gecon``'s estimate of ``1 / |A^-1|_1`` (Hager-Higham,
+:func:`damped_solve_into` keeps the reference's meaning: LU with partial pivoting as
+``gesv`` (its rounding differs from OpenBLAS's in the last bits), and as the singularity
+measure ``s`` LAPACK ``gecon``'s estimate of ``1 / |A^-1|_1`` (Hager-Higham,
 LAPACK ``lacn2``, with the triangular solves of the LU factors). LAPACK's ``latrs``
 rescales those solves only when they would overflow; here an overflowing estimate gives
 ``s = 0`` (full damping), which is where the rescaled estimate tends as well.
@@ -33,17 +34,21 @@ from numba import types
 
 __all__ = [
     "CONVERGED",
+    "EQ39_SCRATCH",
     "FAIL_ITERATIONS",
     "FAIL_NON_FINITE",
     "FAIL_STUCK",
     "NEED_PASS",
+    "SOLVE_SCRATCH",
     "damped_solve_into",
     "eq39_into",
     "frame_jacobian_lwa",
+    "inverse_norm_estimate",
     "log3",
     "quaternion_xyzw",
     "resume",
     "start",
+    "workspace_size",
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
@@ -665,14 +670,14 @@ def _residual(
     Rb = ws[W_BASE_ROT : W_BASE_ROT + 9].reshape((3, 3))
     _matmul3(Ro_T, Rb, tmp)
     log3(tmp, e[0:3])
+    dc0 = ws[W_COM_REF + 0] - p_o[0]
+    dc1 = ws[W_COM_REF + 1] - p_o[1]
+    dc2 = ws[W_COM_REF + 2] - p_o[2]
+    dp0 = ws[W_SWING_POS + 0] - p_o[0]
+    dp1 = ws[W_SWING_POS + 1] - p_o[1]
+    dp2 = ws[W_SWING_POS + 2] - p_o[2]
     for i in range(3):
-        dc0 = ws[W_COM_REF + 0] - p_o[0]
-        dc1 = ws[W_COM_REF + 1] - p_o[1]
-        dc2 = ws[W_COM_REF + 2] - p_o[2]
         e[3 + i] = ((dc0 * Ro_T[i, 0] + dc1 * Ro_T[i, 1]) + dc2 * Ro_T[i, 2]) - com[i]
-        dp0 = ws[W_SWING_POS + 0] - p_o[0]
-        dp1 = ws[W_SWING_POS + 1] - p_o[1]
-        dp2 = ws[W_SWING_POS + 2] - p_o[2]
         e[6 + i] = ((dp0 * Ro_T[i, 0] + dp1 * Ro_T[i, 1]) + dp2 * Ro_T[i, 2]) - r2[i]
     R2ref = ws[W_SWING_ROT : W_SWING_ROT + 9].reshape((3, 3))
     _matmul3(Ro_T, R2ref, tmp)
