@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -327,6 +328,7 @@ def cmd_check(args) -> int:
             results[path] = _check_worker(path, args.out)
             _check_progress(i + 1, len(paths), results[path], tty)
     else:
+        _preload()
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             # Longest first (robot before point mass) so no worker idles at the end.
             futures = {
@@ -344,6 +346,17 @@ def cmd_check(args) -> int:
         Path(args.junit).parent.mkdir(parents=True, exist_ok=True)
         Path(args.junit).write_text(junit_xml(ordered) + "\n")
     return EXIT_OK if all(r.get("passed") for r in ordered) else EXIT_FAILED
+
+
+def _preload() -> None:
+    """Import the loop and the robot backend (MuJoCo, Pinocchio, the compiled kernels)
+    once, before the worker processes are forked from this one: each then starts with
+    them loaded instead of spending ~1.5 s importing them itself."""
+    if multiprocessing.get_start_method() != "fork":
+        return
+    import biped_dcm.backends.mujoco  # noqa: F401
+    import biped_dcm.loop  # noqa: F401
+    import biped_dcm.recording  # noqa: F401
 
 
 def _expected_cost(path: str) -> float:

@@ -1,11 +1,17 @@
-"""Reproducible small dense solves.
+"""Reproducible small dense solves (LAPACK on aligned copies).
 
 OpenBLAS/LAPACK kernels take different code paths (and round differently in the last
 bit) for differently aligned inputs, and numpy gives no alignment guarantee beyond 16
-bytes: the same 1 kHz loop run twice then drifts apart by ~1e-13 a tick, which a walking
-robot amplifies to ~1e-10 in its metrics. Every LAPACK solve on the loop's path goes
-through :func:`dgesv`, which hands LAPACK copies in 64-byte aligned, Fortran-ordered
-scratch buffers (kept per shape, so no allocation per call): bit-identical runs.
+bytes: the same computation run twice can differ by ~1e-13, which a walking robot
+amplifies. :func:`dgesv` hands LAPACK copies in 64-byte aligned, Fortran-ordered scratch
+buffers (kept per shape, so no allocation per call), so its result does not depend on
+where numpy put the inputs.
+
+The 1 kHz loop itself no longer calls LAPACK: the IK step and the whole-body QP run in
+compiled kernels of plain loops (:mod:`biped_dcm.robot.ik_kernels`,
+:mod:`biped_dcm.robot.qp_kernels`). This serves the readable reference implementation
+of the IK step (:func:`biped_dcm.robot.ik.damped_solve`) that the kernels are tested
+against.
 """
 
 from __future__ import annotations
