@@ -88,8 +88,10 @@ def gait_schedule(plan: DcmPlan, stance_width: float) -> GaitSchedule:
         if k + 1 < plan.n_steps:
             target = fp[k + 1].copy()
         else:
-            # Beside the last footprint, on the side the swing foot came from.
-            side_sign = 1.0 if feet[swing][1] > fp[k][1] else -1.0
+            # Beside the last footprint: the left foot to its left, the right to its right
+            # (on walkable footprints that is the side the swing foot came from; with a
+            # footprint straight ahead of the previous one it keeps the feet uncrossed).
+            side_sign = 1.0 if swing == "left" else -1.0
             target = fp[k] + np.array([0.0, side_sign * stance_width])
         t0, t1 = plan.step_start(k), plan.step_end(k)
         lift = t0 + (plan.double_support if k >= 1 else 0.0)

@@ -184,7 +184,10 @@ def test_section4_sides_and_final_feet():
 
 def test_equal_y_footprint_1_starts_on_the_left_foot():
     """Footprint 1 straight ahead (same y) is 'not to the left': the left foot supports first
-    and the right foot starts stance_width to its right."""
+    and the right foot starts stance_width to its right; the walk ends with the feet side by
+    side, uncrossed (the left foot lands to the left of the last footprint)."""
     sched = gait_schedule(DcmPlan(np.array([[0.0, 0.0], [0.2, 0.0]]), 0.8, OMEGA), 0.25)
     assert sched.steps[0].support == "left"
     np.testing.assert_allclose(sched.initial_feet["right"], [0.0, -0.25])
+    np.testing.assert_allclose(sched.final_feet["right"], [0.2, 0.0])
+    np.testing.assert_allclose(sched.final_feet["left"], [0.2, 0.25])
