@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_dcm.backends.base import Measurement
+from biped_dcm.backends.mujoco_contacts import SoleContacts
 from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
 from biped_dcm.errors import ScenarioError
 from biped_dcm.gait import GaitSchedule, StepContacts, gait_schedule, other
@@ -99,17 +100,7 @@ class MujocoBackend:
         self.sole_half = (0.11, 0.06)
         self.sole_geom = {side: m.geom(f"{side}_sole_box").id for side in SIDES}
         self.sole_site = {side: m.site(f"{side}_sole").id for side in SIDES}
-        self._geom_side = {g: s for s, g in self.sole_geom.items()}
-        # Per geom: the index in SIDES of the sole it is, -1 for any other geom.
-        self._geom_side_index = np.full(m.ngeom, -1, dtype=int)
-        for side, g in self.sole_geom.items():
-            self._geom_side_index[g] = SIDES.index(side)
-        # The vectorised contact read (_read_contacts) takes a contact's force as its
-        # first three efc_force rows: so it is for elliptic cones with condim 3 (what
-        # mj_contactForce returns then); other settings take the per-contact loop.
-        self._elliptic3 = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and all(
-            m.geom_condim[g] == 3 for g in self.sole_geom.values()
-        )
+        self.contacts = SoleContacts(m, self.sole_geom)
         self.pelvis = m.body("pelvis").id
         self._low_bodies = [m.body(f"{s}_{b}").id for s in SIDES for b in ("shank", "thigh")]
         self._push_bodies = push_bodies(scenario, m)
@@ -121,8 +112,6 @@ class MujocoBackend:
         )
         self.t = 0.0
         self.tick = 0
-        self._cop = np.full(2, np.nan)
-        self._foot_fz = np.zeros(2)
         self._q_ref = None
         self._v_ref = np.zeros(self.robot.pin_model.nv)
         self._swing: SwingTrajectory | None = None
@@ -239,7 +228,7 @@ class MujocoBackend:
         # Early touch-down: the swing foot carries load in the last 30 % of its swing.
         # Latched: a landing foot that bounces stays a stance foot for the QP.
         frac = (t - step.t_liftoff) / max(step.t_touchdown - step.t_liftoff, 1e-9)
-        if frac > 0.7 and self._foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE:
+        if frac > 0.7 and self.contacts.foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE:
             self._touched_step = step.index
             return step, (step.support, step.swing)
         return step, (step.support,)
@@ -255,7 +244,11 @@ class MujocoBackend:
         self._stance_changed = self._stance_now != stance_before
         self._update_contacts(self._step_now, self._stance_now, self.t)
         return Measurement(
-            t=self.t, com=com, com_vel=vel, dcm=com[:2] + vel[:2] / self.omega, cop=self._cop.copy()
+            t=self.t,
+            com=com,
+            com_vel=vel,
+            dcm=com[:2] + vel[:2] / self.omega,
+            cop=self.contacts.cop.copy(),
         )
 
     def support_polygon(self) -> SupportPolygon:
@@ -339,9 +332,9 @@ class MujocoBackend:
             self._pushed = True
 
         mujoco.mj_step2(m, d)
-        self._read_contacts()
-        if t >= 0 and len(stance) == 1 and not math.isnan(self._cop[0]):
-            cop, feet = self._cop.tolist(), sol.cop.tolist()
+        self.contacts.read(d)
+        if t >= 0 and len(stance) == 1 and not math.isnan(self.contacts.cop[0]):
+            cop, feet = self.contacts.cop.tolist(), sol.cop.tolist()
             ex, ey = cop[0] - feet[0], cop[1] - feet[1]
             self._ss_sq_err += ex * ex + ey * ey
             ex, ey = cop[0] - float(zmp[0]), cop[1] - float(zmp[1])
@@ -404,67 +397,6 @@ class MujocoBackend:
             d.xfrc_applied[body, :3] += f
             d.xfrc_applied[body, 3:] += np.cross(point - d.xipos[body], f)
 
-    def _read_contacts(self) -> None:
-        """CoP and per-foot vertical force from the sole contacts of the last step."""
-        if not self._elliptic3:
-            self._read_contacts_loop()
-            return
-        d = self.data
-        con = d.contact
-        # Plain floats: for the handful of contacts of two soles this is several times
-        # faster than numpy (or than mj_contactForce and the contact structs per contact).
-        dims = con.dim.tolist()
-        if any(n != 3 for n in dims):
-            self._read_contacts_loop()
-            return
-        side_of = self._geom_side_index.tolist()
-        geom1, geom2 = con.geom1.tolist(), con.geom2.tolist()
-        adr = con.efc_address.tolist()
-        frame = con.frame.tolist()
-        pos = con.pos.tolist()
-        f = d.efc_force.tolist()
-        num_x = num_y = fz_total = 0.0
-        foot = [0.0, 0.0]
-        for i in range(len(dims)):
-            side = side_of[geom1[i]]
-            if side < 0:
-                side = side_of[geom2[i]]  # geom1 first, as the dict lookup of the loop
-            if side < 0 or adr[i] < 0:  # not a sole, or no efc rows: no force
-                continue
-            a, fr = adr[i], frame[i]
-            # Contact-frame force (normal, tangent 1, tangent 2) = its efc_force rows
-            # (elliptic cone, condim 3); world z = the frame's z column (rows: axes) . f.
-            fz = abs(fr[2] * f[a] + fr[5] * f[a + 1] + fr[8] * f[a + 2])
-            num_x += fz * pos[i][0]
-            num_y += fz * pos[i][1]
-            fz_total += fz
-            foot[side] += fz
-        self._foot_fz[0], self._foot_fz[1] = foot
-        if fz_total > 1.0:
-            self._cop = np.array((num_x / fz_total, num_y / fz_total))
-        else:
-            self._cop = np.full(2, np.nan)
-
-    def _read_contacts_loop(self) -> None:
-        """:meth:`_read_contacts` with MuJoCo's mj_contactForce, for any cone and condim."""
-        m, d = self.model, self.data
-        f6 = np.zeros(6)
-        num = np.zeros(2)
-        fz_total = 0.0
-        self._foot_fz[:] = 0.0
-        for i in range(d.ncon):
-            c = d.contact[i]
-            side = self._geom_side.get(c.geom1, self._geom_side.get(c.geom2))
-            if side is None:
-                continue
-            mujoco.mj_contactForce(m, d, i, f6)
-            # f6 is in the contact frame (rows of c.frame); its world z component:
-            fz = abs(float(c.frame.reshape(3, 3)[:, 2] @ f6[:3]))
-            num += fz * c.pos[:2]
-            fz_total += fz
-            self._foot_fz[SIDES.index(side)] += fz
-        self._cop = num / fz_total if fz_total > 1.0 else np.full(2, np.nan)
-
     def fall_reason(self) -> str | None:
         d = self.data
         heights = d.xpos[:, 2].tolist()
@@ -504,7 +436,7 @@ class MujocoBackend:
             self._sampler.sample(d, self._ch_poses[tick])
         self._ch_q[tick] = d.qpos[self._qpos_joints]
         self._ch_tau[tick] = d.ctrl
-        self._ch_fz[tick] = self._foot_fz
+        self._ch_fz[tick] = self.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
 
     def run_metrics(self) -> dict:
