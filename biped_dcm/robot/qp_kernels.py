@@ -45,7 +45,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, farray, njit, types
+from numba.extending import intrinsic
 
 FORCE_SCALE = 100.0  # [N] unit of the force unknowns inside the QP
 #: Tolerance of the optimality checks (QP units: accelerations, forces / FORCE_SCALE).
@@ -564,7 +565,7 @@ def _contact_columns(J, p, R, corners_in_sole, k, JcT, corners) -> None:
 
 
 @njit(cache=True)
-def assemble(
+def _assemble(
     par, M, h, e, a_ref, v_ref, v, w,
     J_base, R_base, log_base,
     has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
@@ -662,7 +663,7 @@ def assemble(
 
 
 @njit(cache=True)
-def finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop) -> float:
+def _finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop) -> float:
     """Outputs of a solution x: ``tau`` (12,) [N m] in MuJoCo actuator order (``tau_pin =
     M_j dv + h_j - (J_c^T f)_j + damping v_j``), ``dv`` (nv,), ``forces`` (k, 3) [N], their
     CoP ``cop`` (2,) [m] (NaN if unloaded); returns the total vertical force [N]."""
@@ -700,80 +701,341 @@ def finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop)
     return total
 
 
+# --------------------------------------------------------------------------- Pinocchio's arrays
+
+
+@intrinsic
+def _as_f64_pointer(typingctx, address):
+    """``float64*`` from an integer address (of an array Pinocchio owns, see :func:`tick`)."""
+    if not isinstance(address, types.Integer):
+        return None
+    sig = types.CPointer(types.float64)(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _vec(address, n):
+    return carray(_as_f64_pointer(address), (n,))
+
+
+@njit(cache=True)
+def _mat(address, rows, cols):
+    return farray(_as_f64_pointer(address), (rows, cols))
+
+
+@njit(cache=True)
+def frame_jacobian_lwa(J_world, p, chain, out) -> None:
+    """``pin.getFrameJacobian(..., LOCAL_WORLD_ALIGNED)`` of a frame at ``p`` (3,) [m], from
+    ``J_world`` = ``data.J`` (6, nv): on the columns of the frame's joint chain
+    (``chain`` (nv,) != 0) the linear rows become ``v - p x w`` (Pinocchio's operations, in
+    its order), the other columns are zero. ``out``: (6, nv)."""
+    nv = J_world.shape[1]
+    for c in range(nv):
+        if chain[c] == 0:
+            for r in range(6):
+                out[r, c] = 0.0
+            continue
+        w0, w1, w2 = J_world[3, c], J_world[4, c], J_world[5, c]
+        out[0, c] = J_world[0, c] - (p[1] * w2 - p[2] * w1)
+        out[1, c] = J_world[1, c] - (p[2] * w0 - p[0] * w2)
+        out[2, c] = J_world[2, c] - (p[0] * w1 - p[1] * w0)
+        out[3, c] = w0
+        out[4, c] = w1
+        out[5, c] = w2
+
+
+@njit(cache=True)
+def _rotate(R, x0, x1, x2, out, at) -> None:
+    """out[at: at + 3] = R x, summed as Pinocchio's Eigen product does (rows 0 and 1 in one
+    SSE2 packet, column by column; row 2 by a pairwise reduction): bit for bit its result
+    (tests/test_qp_kernels.py compares)."""
+    for i in range(2):
+        out[at + i] = (R[i, 0] * x0 + R[i, 1] * x1) + R[i, 2] * x2
+    out[at + 2] = R[2, 0] * x0 + (R[2, 1] * x1 + R[2, 2] * x2)
+
+
+@njit(cache=True)
+def _motion_lwa(R_joint, m, t, out) -> None:
+    """out (6,) = the joint-frame spatial motion m (linear, angular) at the point t of the
+    joint's frame, in world orientation: (R (m_lin + m_ang x t), R m_ang)."""
+    w0, w1, w2 = m[3], m[4], m[5]
+    x0 = m[0] + (w1 * t[2] - w2 * t[1])
+    x1 = m[1] + (w2 * t[0] - w0 * t[2])
+    x2 = m[2] + (w0 * t[1] - w1 * t[0])
+    _rotate(R_joint, x0, x1, x2, out, 0)
+    _rotate(R_joint, w0, w1, w2, out, 3)
+
+
+@njit(cache=True)
+def frame_classical_acceleration_lwa(R_joint, v_joint, a_joint, t, out) -> None:
+    """``pin.getFrameClassicalAcceleration(..., LOCAL_WORLD_ALIGNED).vector`` (6,) of a frame
+    at ``t`` (3,) in its joint's frame, from the joint's world rotation ``data.oMi[j].rotation``
+    and its spatial velocity and (dv = 0) acceleration ``data.v[j]``, ``data.a[j]`` (6,)
+    (linear, angular), in Pinocchio's order of operations."""
+    vel = np.empty(6)
+    _motion_lwa(R_joint, v_joint, t, vel)
+    _motion_lwa(R_joint, a_joint, t, out)
+    out[0] += vel[4] * vel[2] - vel[5] * vel[1]
+    out[1] += vel[5] * vel[0] - vel[3] * vel[2]
+    out[2] += vel[3] * vel[1] - vel[4] * vel[0]
+
+
+# --------------------------------------------------------------------------- buffers
+
+# Entries of the address vector ``ptr`` of tick (float64 arrays Pinocchio rewrites in place;
+# matrices column-major): M (nv, nv), nle (nv,), data.J (6, nv), the base joint's rotation
+# (3, 3) and position (3,), dL/dt (3,) of the dL/dt pass, then from X_SOLE, X_SIDE entries
+# per side (left, right).
+X_M, X_NLE, X_J, X_R_BASE, X_P_BASE, X_LDOT, X_SOLE = 0, 1, 2, 3, 4, 5, 6
+#: Per side: the sole frame's rotation (3, 3) and position (3,) (data.oMf), its joint's
+#: rotation (3, 3) (data.oMi), velocity and acceleration (6,) (data.v, data.a).
+X_R_SOLE, X_P_SOLE, X_R_JOINT, X_V_JOINT, X_A_JOINT, X_SIDE = 0, 1, 2, 3, 4, 5
+N_PTR = X_SOLE + 2 * X_SIDE
+
+# The controller's float vector ``f`` of tick: ``par`` (P_* above, N_PAR entries), then:
+F_ALPHA = N_PAR  # dt / (filter time constant + dt) of the dL/dt low-pass filter
+F_HALF_WEIGHT = N_PAR + 1  # [N] half the robot's weight, the floor of F_FZ
+F_FZ = N_PAR + 2  # [N] vertical force of the multibody offset (last solve's, floored)
+F_LDOT = N_PAR + 3  # (3) filtered dL/dt [N m]
+F_TOTAL = N_PAR + 6  # [N] the last solve's total vertical force
+F_LIP = N_PAR + 7  # 1.0: shift the CoP by the multibody offset
+F_ARRAYS = N_PAR + 8  # then the nv-sized blocks of f_offsets
+
+
+@njit(cache=True)
+def f_offsets(nv: int) -> tuple[int, int, int, int, int]:
+    """Offsets in ``f`` of: the joint-space weights (3, nv) (no swing, left swinging, right
+    swinging), the joint damping (nv - 6,), the sole corners in the sole frame (4, 3) [m],
+    the sole frames' positions in their joints' frames (2, 3) [m]; and ``f``'s length."""
+    o_w = F_ARRAYS
+    o_damping = o_w + 3 * nv
+    o_corners = o_damping + nv - 6
+    o_placement = o_corners + 12
+    return o_w, o_damping, o_corners, o_placement, o_placement + 6
+
+
+@njit(cache=True)
+def buf_offsets(nv: int, n_feet: int):
+    """Offsets in a workspace's float buffer ``buf`` (one per stance and swing layout) of
+    (all C-ordered): H_dv (nv, nv), g_dv (nv,), A (8, n), b (8,), J_c^T (nv, 12 n_feet),
+    the corners (4 n_feet, 3), the CoP of the CoP rows (2,), x (n,), y (8,),
+    z (16 n_feet,), tau (nv - 6,), dv (nv,), forces (4 n_feet, 3), their CoP (2,), the
+    LOCAL_WORLD_ALIGNED Jacobians (4, 6, nv) of the stance soles, the swing sole and the
+    base joint, the soles' classical accelerations (3, 6); and ``buf``'s length.
+    ``n = nv + 12 n_feet``."""
+    nc = 4 * n_feet
+    n = nv + 3 * nc
+    o_hd = 0
+    o_gd = o_hd + nv * nv
+    o_a = o_gd + nv
+    o_b = o_a + 8 * n
+    o_jct = o_b + 8
+    o_corners = o_jct + nv * 3 * nc
+    o_cop_used = o_corners + 3 * nc
+    o_x = o_cop_used + 2
+    o_y = o_x + n
+    o_z = o_y + 8
+    o_tau = o_z + 4 * nc
+    o_dv = o_tau + nv - 6
+    o_forces = o_dv + nv
+    o_cop = o_forces + 3 * nc
+    o_jac = o_cop + 2
+    o_acc = o_jac + 24 * nv
+    end = o_acc + 18
+    return (
+        o_hd, o_gd, o_a, o_b, o_jct, o_corners, o_cop_used, o_x, o_y, o_z,
+        o_tau, o_dv, o_forces, o_cop, o_jac, o_acc, end,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _sole(ptr, f, ints, side, nv, J_world, J_out, acc_out):
+    """A sole's LOCAL_WORLD_ALIGNED Jacobian and classical acceleration into J_out, acc_out;
+    returns its position (3,) and rotation (3, 3) (Pinocchio's arrays)."""
+    base = X_SOLE + X_SIDE * side
+    p = _vec(ptr[base + X_P_SOLE], 3)
+    R = _mat(ptr[base + X_R_SOLE], 3, 3)
+    nj = nv - 6
+    frame_jacobian_lwa(J_world, p, ints[nj + side * nv : nj + (side + 1) * nv], J_out)
+    o_placement = f_offsets(nv)[3]
+    frame_classical_acceleration_lwa(
+        _mat(ptr[base + X_R_JOINT], 3, 3),
+        _vec(ptr[base + X_V_JOINT], 6),
+        _vec(ptr[base + X_A_JOINT], 6),
+        f[o_placement + 3 * side : o_placement + 3 * side + 3],
+        acc_out,
+    )
+    return p, R
+
+
+@njit(cache=True)
+def update_ldot(f, ptr) -> None:
+    """The dL/dt low-pass filter on the dL/dt pass's result (its address ``ptr[X_LDOT]``),
+    and the floored vertical force F_FZ of the last solve's F_TOTAL."""
+    ldot = _vec(ptr[X_LDOT], 3)
+    alpha = f[F_ALPHA]
+    for i in range(3):
+        f[F_LDOT + i] += alpha * (ldot[i] - f[F_LDOT + i])
+    total, floor = f[F_TOTAL], f[F_HALF_WEIGHT]
+    f[F_FZ] = floor if floor > total else total
+
+
 @njit(cache=True)
 def tick(
-    par, M, h, e, a_ref, v_ref, v, w,
-    J_base, R_base, log_base,
-    has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
-    n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
-    corners_in_sole, cop_x, cop_y,
-    Hd, gd, A, b, JcT, corners, cop_used, states, x, y, z,
-    damping, mj_from_pin, tau, dv, forces, cop,
-) -> tuple[int, float]:  # fmt: skip
-    """:func:`assemble`, :func:`solve_on_states` from ``states``, :func:`finish`:
-    ``(status, total vertical force [N])``; on MISS the QP data are assembled, x holds
-    a trial, and the caller solves otherwise, then calls :func:`finish` itself."""
-    status = assemble(
-        par, M, h, e, a_ref, v_ref, v, w, J_base, R_base, log_base,
-        has_swing, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
-        n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
-        corners_in_sole, cop_x, cop_y, Hd, gd, A, b, JcT, corners, cop_used,
+    f, ints, ptr, buf, states, e, v, v_ref, a_ref, cop, log_base,
+    stance0, stance1, swing_side, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
+) -> int:  # fmt: skip
+    """One tick of the whole-body QP: the Pinocchio terms gathered, :func:`_assemble`,
+    :func:`solve_on_states` from ``states``, :func:`_finish`.
+
+    Args:
+        f: the controller's constants and filter state (F_* and :func:`f_offsets`).
+        ints: (nv - 6 + 3 nv,) int64: the MuJoCo actuator order of the joints (Pinocchio's
+            joint index of each actuator), then for the left and right sole joints and the
+            base joint: 1 on the columns of the joint's chain, else 0.
+        ptr: (N_PTR,) int64: addresses of Pinocchio's arrays (X_*), valid while the
+            controller's ``pin.Data`` lives (Pinocchio rewrites them in place).
+        buf, states: the workspace of this stance and swing layout (:func:`buf_offsets`),
+            its corner states (4 n_feet,) int64 (the guess in, the solution's out).
+        e, v, v_ref, a_ref: ``q_ref - q`` (nv,) (Pinocchio's difference), the measured
+            velocity, the setpoint's velocity and acceleration.
+        cop: the commanded CoP (2,) [m], before the multibody offset.
+        log_base: log3 of the base rotation (3,).
+        stance0, stance1: the stance sides (0 left, 1 right; stance1 -1 in single support).
+        swing_side: the swing task's side, -1 for none; then its log3 (3,) and its position,
+            velocity, acceleration references (3,) [m, m/s, m/s^2] (ignored without).
+
+    Returns:
+        OK (outputs in ``buf``, the total vertical force in F_TOTAL), BAD_HULL, or MISS
+        (the QP assembled in ``buf``, x a trial: the caller solves it otherwise and calls
+        :func:`finish`).
+    """
+    nv = v.shape[0]
+    n_feet = 1 if stance1 < 0 else 2
+    nc = 4 * n_feet
+    n = nv + 3 * nc
+    (
+        o_hd, o_gd, o_a, o_b, o_jct, o_corners, o_cop_used, o_x, o_y, o_z,
+        o_tau, o_dv, o_forces, o_cop, o_jac, o_acc, _,
+    ) = buf_offsets(nv, n_feet)  # fmt: skip
+    o_w, _, o_cis, _, _ = f_offsets(nv)
+    J_world = _mat(ptr[X_J], 6, nv)
+    jac = buf[o_jac : o_jac + 24 * nv].reshape((4, 6, nv))
+    acc = buf[o_acc : o_acc + 18].reshape((3, 6))
+    p0, R0 = _sole(ptr, f, ints, stance0, nv, J_world, jac[0], acc[0])
+    if n_feet == 2:
+        p1, R1 = _sole(ptr, f, ints, stance1, nv, J_world, jac[1], acc[1])
+    else:
+        p1, R1 = p0, R0
+    has_swing = swing_side >= 0
+    if has_swing:
+        p_sw, _ = _sole(ptr, f, ints, swing_side, nv, J_world, jac[2], acc[2])
+        w = f[o_w + (1 + swing_side) * nv : o_w + (2 + swing_side) * nv]
+    else:
+        p_sw = p_sw_ref
+        w = f[o_w : o_w + nv]
+    cx, cy = cop[0], cop[1]
+    if f[F_LIP] != 0.0:
+        # the multibody offset (e_z x dL/dt) / F_z (see biped_dcm.robot.wbc)
+        fz = f[F_FZ]
+        cx, cy = cx + -f[F_LDOT + 1] / fz, cy + f[F_LDOT] / fz
+    # The base joint's Jacobian (the trunk task reads its angular rows).
+    R_base = _mat(ptr[X_R_BASE], 3, 3)
+    frame_jacobian_lwa(
+        J_world, _vec(ptr[X_P_BASE], 3), ints[nv - 6 + 2 * nv : nv - 6 + 3 * nv], jac[3]
+    )
+    M = _mat(ptr[X_M], nv, nv)
+    h = _vec(ptr[X_NLE], nv)
+    Hd = buf[o_hd : o_hd + nv * nv].reshape((nv, nv))
+    gd = buf[o_gd : o_gd + nv]
+    A = buf[o_a : o_a + 8 * n].reshape((8, n))
+    b = buf[o_b : o_b + 8]
+    JcT = buf[o_jct : o_jct + 3 * nc * nv].reshape((nv, 3 * nc))
+    corners = buf[o_corners : o_corners + 3 * nc].reshape((nc, 3))
+    status = _assemble(
+        f, M, h, e, a_ref, v_ref, v, w,
+        jac[3], R_base, log_base,
+        has_swing, jac[2], acc[2], p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
+        n_feet, jac[0], acc[0], p0, R0, jac[1], acc[1], p1, R1,
+        f[o_cis : o_cis + 12].reshape((4, 3)), cx, cy,
+        Hd, gd, A, b, JcT, corners, buf[o_cop_used : o_cop_used + 2],
     )  # fmt: skip
     if status != OK:
-        return status, 0.0
-    if not solve_on_states(Hd, gd, A, b, states, par[P_MU], par[P_HF], x, y, z, 2):
-        return MISS, 0.0
-    total = finish(M, h, v, damping, JcT, x, corners, mj_from_pin, tau, dv, forces, cop)
-    return OK, total
+        return status
+    x = buf[o_x : o_x + n]
+    y = buf[o_y : o_y + 8]
+    z = buf[o_z : o_z + 4 * nc]
+    if not solve_on_states(Hd, gd, A, b, states, f[P_MU], f[P_HF], x, y, z, 2):
+        return MISS
+    finish(f, ints, ptr, buf, v)
+    return OK
+
+
+@njit(cache=True)
+def finish(f, ints, ptr, buf, v) -> None:
+    """:func:`_finish` of the workspace ``buf``'s x (its layout from ``buf``'s length):
+    tau, dv, forces and their CoP into ``buf``, the total vertical force into F_TOTAL."""
+    nv = v.shape[0]
+    n_feet = 1 if buf.shape[0] == buf_offsets(nv, 1)[-1] else 2
+    nc = 4 * n_feet
+    n = nv + 3 * nc
+    o = buf_offsets(nv, n_feet)
+    o_damping = f_offsets(nv)[1]
+    f[F_TOTAL] = _finish(
+        _mat(ptr[X_M], nv, nv),
+        _vec(ptr[X_NLE], nv),
+        v,
+        f[o_damping : o_damping + nv - 6],
+        buf[o[4] : o[4] + 3 * nc * nv].reshape((nv, 3 * nc)),
+        buf[o[7] : o[7] + n],
+        buf[o[5] : o[5] + 3 * nc].reshape((nc, 3)),
+        ints[: nv - 6],
+        buf[o[10] : o[10] + nv - 6],
+        buf[o[11] : o[11] + nv],
+        buf[o[12] : o[12] + 3 * nc].reshape((nc, 3)),
+        buf[o[13] : o[13] + 2],
+    )
 
 
 def warm_up(nv: int = 18) -> None:
     """Compile (first process) or load from numba's cache (later ones) the kernels for the
-    argument types :mod:`biped_dcm.robot.wbc` passes (Pinocchio's M and rotations are
-    Fortran-ordered), on a trivial problem, so that the first tick of a loop does not
-    pay for it (~0.2 s loading, seconds compiling)."""
-    par = np.zeros(N_PAR)
-    par[P_HF], par[P_MU], par[P_MARGIN] = 1.0, 0.5, 1e-3
+    argument types :mod:`biped_dcm.robot.wbc` passes, on a trivial problem (identity
+    rotations and mass matrix, no load), so that the first tick of a loop does not pay for
+    it (~0.2 s loading, seconds compiling)."""
+    o_w, _, o_cis, o_placement, size = f_offsets(nv)
+    f = np.zeros(size)
+    f[P_HF], f[P_MU], f[P_MARGIN] = 1.0, 0.5, 1e-3
+    f[o_w : o_w + 3 * nv] = 1.0
+    f[F_FZ] = 1.0
+    f[o_cis : o_cis + 12] = [0.1, 0.05, 0.0, -0.1, 0.05, 0.0, -0.1, -0.05, 0.0, 0.1, -0.05, 0.0]
+    ints = np.concatenate([np.arange(nv - 6), np.ones(3 * nv, np.int64)]).astype(np.int64)
     M = np.asfortranarray(np.eye(nv))
+    J = np.zeros((6, nv), order="F")
     R = np.asfortranarray(np.eye(3))
-    vec = np.zeros(nv)
-    J = np.zeros((6, nv))
-    s6, s3 = np.zeros(6), np.zeros(3)
-    corners_in_sole = np.array(
-        [[0.1, 0.05, 0.0], [-0.1, 0.05, 0.0], [-0.1, -0.05, 0.0], [0.1, -0.05, 0.0]]
-    )
-    for n_feet in (1, 2):
-        n = nv + 12 * n_feet
-        nc = 4 * n_feet
+    keep = [M, np.zeros(nv), J, R, np.zeros(3), np.zeros(3)]
+    for side in range(2):
+        keep += [R, np.array([0.0, 0.1 * side, 0.0]), R, np.zeros(6), np.zeros(6)]
+    ptr = np.array([a.ctypes.data for a in keep], np.int64)
+    vec, s3 = np.zeros(nv), np.zeros(3)
+    for n_feet, stance1, swing_side in ((1, -1, 1), (2, 1, -1)):
+        buf = np.zeros(buf_offsets(nv, n_feet)[-1])
+        states = np.zeros(4 * n_feet, np.int64)
         tick(
-            par, M, vec, vec, vec, vec, vec, np.ones(nv), J, R, s3,
-            False, J, s6, s3, s3, s3, s3, s3,
-            n_feet, J, s6, s3, R, J, s6, s3, R, corners_in_sole, 0.0, 0.0,
-            np.zeros((nv, nv)), np.zeros(nv), np.zeros((8, n)), np.zeros(8),
-            np.zeros((nv, 12 * n_feet)), np.zeros((nc, 3)), np.zeros(2),
-            np.zeros(nc, np.int64), np.zeros(n), np.zeros(8), np.zeros(4 * nc),
-            np.zeros(nv - 6), np.arange(nv - 6), np.zeros(nv - 6), np.zeros(nv),
-            np.zeros((nc, 3)), np.zeros(2),
+            f, ints, ptr, buf, states, vec, vec, vec, vec, np.zeros(2), s3,
+            0, stance1, swing_side, s3, s3, s3, s3,
         )  # fmt: skip
-        learn_states(np.zeros(n), nv, 0.5, np.zeros(nc, np.int64))
+        finish(f, ints, ptr, buf, vec)
+        n = nv + 12 * n_feet
+        learn_states(np.zeros(n), nv, 0.5, states)
         A = np.zeros((8, n))
         A[:6, :6] = np.eye(6)
         solve_on_states(
-            np.eye(nv), np.zeros(nv), A, np.zeros(8), np.zeros(nc, np.int64), 0.5, 1.0,
-            np.zeros(n), np.zeros(8), np.zeros(4 * nc), 2,
+            np.eye(nv), np.zeros(nv), A, np.zeros(8), states, 0.5, 1.0,
+            np.zeros(n), np.zeros(8), np.zeros(4 * 4 * n_feet), 2,
         )  # fmt: skip
-        x = np.zeros(n)
-        finish(
-            M,
-            vec,
-            vec,
-            np.zeros(nv - 6),
-            np.zeros((nv, 12 * n_feet)),
-            x,
-            np.zeros((nc, 3)),
-            np.arange(nv - 6),
-            np.zeros(nv - 6),
-            np.zeros(nv),
-            np.zeros((nc, 3)),
-            np.zeros(2),
-        )
+    update_ldot(f, ptr)
+    del keep

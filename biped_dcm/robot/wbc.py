@@ -41,9 +41,8 @@ import quadprog
 
 from biped_dcm.errors import BipedDCMError
 from biped_dcm.robot import qp_kernels as kern
-from biped_dcm.robot.model import RobotModel
+from biped_dcm.robot.model import SIDES, RobotModel
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 FORCE_SCALE = kern.FORCE_SCALE  # [N] unit of the force unknowns inside the QP
 _warm = False  # the kernels are loaded (qp_kernels.warm_up) once per process
 COP_MARGIN = 1e-3  # [m] the solved CoP keeps this far inside the stance corners' hull
@@ -160,59 +159,80 @@ class WholeBodyController:
     ) -> None:
         self.robot = robot
         self.lip_exact = lip_exact
-        self._alpha = dt / (ldot_filter + dt)
-        self._ldot = np.zeros(3)
-        self._weight = robot.total_mass * 9.81
-        self._fz = self._weight
-        self.model = robot.pin_model
-        self.data = self.model.createData()
-        self.gains = gains or WbcGains()
-        g = self.gains
+        self.model = model = robot.pin_model
+        # The kernels read this Data's arrays through their addresses (_pinocchio_arrays):
+        # it lives as long as the controller and is never replaced.
+        self.data = data = model.createData()
+        self.gains = g = gains or WbcGains()
         hx, hy = sole_half_size
         self.corners_in_sole = np.array(
             [[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]]
         )
-        self.nv = self.model.nv
-        self._ws: dict[tuple[int, bool], _Workspace] = {}
-        self._damping = np.asarray(self.model.damping)[6:].copy()
-        w = np.full(self.nv, g.joint_weight)
-        w[:6] = g.base_weight
-        self._w = w
-        self._w_swing = {}
-        for side, names in robot.LEG_JOINTS.items():
-            cols = [self.model.joints[self.model.getJointId(j)].idx_v for j in names]
-            ws = w.copy()
-            ws[cols] = g.swing_joint_weight
-            self._w_swing[side] = ws
-        self._mj_from_pin = np.ascontiguousarray(robot.pin_idx_v - 6, dtype=np.int64)
+        self.nv = nv = model.nv
         self._mu = g.friction / np.sqrt(2.0)
         self._h_force = g.force_weight * FORCE_SCALE**2
-        par = np.zeros(kern.N_PAR)
-        par[kern.P_KP], par[kern.P_KD] = g.kp, g.kd
-        par[kern.P_TASK_KP], par[kern.P_TASK_KD] = g.task_kp, g.task_kd
-        par[kern.P_KC] = g.contact_damping
-        par[kern.P_W_TRUNK], par[kern.P_W_SWING] = g.trunk_weight, g.swing_weight
-        par[kern.P_W_CONTACT] = g.contact_weight
-        par[kern.P_HF], par[kern.P_MU] = self._h_force, self._mu
-        par[kern.P_MARGIN] = COP_MARGIN
-        self._par = par
-        self._no_swing = (np.zeros((6, self.nv)), np.zeros(6), np.zeros(3))
+
+        # Constants and the dL/dt filter's state, one float vector (qp_kernels.F_*).
+        o_w, o_damping, o_corners, o_placement, size = kern.f_offsets(nv)
+        f = np.zeros(size)
+        f[kern.P_KP], f[kern.P_KD] = g.kp, g.kd
+        f[kern.P_TASK_KP], f[kern.P_TASK_KD] = g.task_kp, g.task_kd
+        f[kern.P_KC] = g.contact_damping
+        f[kern.P_W_TRUNK], f[kern.P_W_SWING] = g.trunk_weight, g.swing_weight
+        f[kern.P_W_CONTACT] = g.contact_weight
+        f[kern.P_HF], f[kern.P_MU] = self._h_force, self._mu
+        f[kern.P_MARGIN] = COP_MARGIN
+        f[kern.F_ALPHA] = dt / (ldot_filter + dt)
+        weight = robot.total_mass * 9.81
+        f[kern.F_HALF_WEIGHT] = 0.5 * weight
+        f[kern.F_FZ] = weight  # until a first solve
+        f[kern.F_LIP] = 1.0 if lip_exact else 0.0
+        w = np.full(nv, g.joint_weight)
+        w[:6] = g.base_weight
+        f[o_w : o_w + nv] = w
+        chains = []
+        for k, side in enumerate(SIDES):
+            # while this side swings its joints' posture only regularises (the swing task
+            # leads; the setpoint is off whenever the trunk is not exactly upright)
+            ws = w.copy()
+            for j in robot.LEG_JOINTS[side]:
+                ws[model.joints[model.getJointId(j)].idx_v] = g.swing_joint_weight
+            f[o_w + (1 + k) * nv : o_w + (2 + k) * nv] = ws
+            frame = model.frames[robot.sole_frame_ids[side]]
+            f[o_placement + 3 * k : o_placement + 3 * k + 3] = frame.placement.translation
+            chains.append(self._chain(frame.parentJoint))
+        chains.append(self._chain(1))  # the base joint
+        f[o_damping : o_damping + nv - 6] = np.asarray(model.damping)[6:]
+        f[o_corners : o_corners + 12] = self.corners_in_sole.ravel()
+        self._f = f
+        mj_from_pin = np.asarray(robot.pin_idx_v) - 6
+        self._ints = np.concatenate([mj_from_pin, *chains]).astype(np.int64)
+        self._views, self._ptr = _pinocchio_arrays(model, data, robot.sole_frame_ids)
+        self._R_base = data.oMi[1].rotation
+        self._R_sole = [data.oMf[robot.sole_frame_ids[side]].rotation for side in SIDES]
+        self._side = {side: k for k, side in enumerate(SIDES)}
+        self._zero3 = np.zeros(3)
         global _warm
         if not _warm:
-            kern.warm_up(self.nv)
+            kern.warm_up(nv)
             _warm = True
+        # One workspace per layout, index 2 (n_feet - 1) + (a swing task).
+        self._ws = [
+            _Workspace(nv, n_feet, self._mu, self._h_force) for n_feet in (1, 2) for _ in (0, 1)
+        ]
         #: Ticks solved on the guessed active set / by the fallback solver.
         self.hits = 0
         self.misses = 0
         self._last: _Workspace | None = None
 
-    def _workspace(self, n_feet: int, swing: bool) -> _Workspace:
-        key = (n_feet, swing)
-        ws = self._ws.get(key)
-        if ws is None:
-            ws = _Workspace(self.nv, n_feet, self._mu, self._h_force)
-            self._ws[key] = ws
-        return ws
+    def _chain(self, joint: int) -> np.ndarray:
+        """(nv,) int64: 1 on the velocity columns of ``joint``'s supporting chain."""
+        mask = np.zeros(self.nv, dtype=np.int64)
+        for i in self.model.supports[joint]:
+            jm = self.model.joints[i]
+            if jm.idx_v >= 0:
+                mask[jm.idx_v : jm.idx_v + jm.nv] = 1
+        return mask
 
     def solve(
         self,
@@ -235,6 +255,11 @@ class WholeBodyController:
             swing: the swing sole's world-frame reference, tracked as a task of its own
                 (joint-space tracking alone lets the sole drift with the trunk).
 
+        Returns:
+            The solution, in arrays of the controller's that the next :meth:`solve` with
+            the same number of stance feet and swing task (or none) overwrites: copy what
+            must outlive it.
+
         Raises:
             WbcError: the QP is infeasible, or the stance corners span no polygon.
         """
@@ -242,66 +267,32 @@ class WholeBodyController:
         n_feet = len(stance)
         if n_feet not in (1, 2):
             raise WbcError(f"the whole-body QP needs one or two stance feet, got {stance}")
-        ws = self._last = self._workspace(n_feet, swing is not None)
+        ws = self._last = self._ws[2 * n_feet - 2 + (swing is not None)]
 
         # One Pinocchio pass: M, nle, joint Jacobians, and the joint accelerations at
-        # dv = 0 (what getFrameClassicalAcceleration reads: the dJ v terms).
+        # dv = 0 (what the soles' classical accelerations read: the dJ v terms). The
+        # kernel reads them, and the frame placements, in place (_pinocchio_arrays).
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
         e = pin.difference(model, q, q_ref)
-        R_base = data.oMi[1].rotation
-        J_base = pin.getJointJacobian(model, data, 1, _LWA)
-        log_base = pin.log3(R_base)
-        fids = self.robot.sole_frame_ids
+        log_base = pin.log3(self._R_base)
+        side = self._side
+        s1 = side[stance[1]] if n_feet == 2 else -1
         if swing is None:
-            w = self._w
-            J_sw, acc_sw, p_sw = self._no_swing
-            log_sw = p_sw_ref = v_sw_ref = a_sw_ref = p_sw
+            sw = -1
+            log_sw = p_sw_ref = v_sw_ref = a_sw_ref = self._zero3
         else:
-            # The swing leg follows its world-frame task; its joint-space setpoint only
-            # regularises (it is off whenever the trunk is not exactly upright).
-            w = self._w_swing[swing.side]
-            fid = fids[swing.side]
-            J_sw = pin.getFrameJacobian(model, data, fid, _LWA)
-            acc_sw = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-            oMf = data.oMf[fid]
-            p_sw = oMf.translation
-            log_sw = pin.log3(oMf.rotation)
+            sw = side[swing.side]
+            log_sw = pin.log3(self._R_sole[sw])
             p_sw_ref, v_sw_ref, a_sw_ref = swing.position, swing.velocity, swing.acceleration
-        fid = fids[stance[0]]
-        J0 = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc0 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        oMf = data.oMf[fid]
-        p0, R0 = oMf.translation, oMf.rotation
-        if n_feet == 2:
-            fid = fids[stance[1]]
-            J1 = pin.getFrameJacobian(model, data, fid, _LWA)
-            acc1 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-            oMf = data.oMf[fid]
-            p1, R1 = oMf.translation, oMf.rotation
-        else:
-            J1, acc1, p1, R1 = J0, acc0, p0, R0
-        cx, cy = float(cop[0]), float(cop[1])
-        if self.lip_exact:
-            # Multibody offset: with the centroidal angular momentum changing at dL/dt,
-            # the COM obeys the LIP with ZMP p only if the feet's CoP is at
-            # p + (e_z x dL/dt) / F_z (SPEC section 9). dL/dt is that of the previous
-            # tick's solution, low-pass filtered (time constant ldot_filter).
-            ldot = self._ldot
-            cx, cy = cx + -float(ldot[1]) / self._fz, cy + float(ldot[0]) / self._fz
-
-        M, h = data.M, data.nle
-        tau, dv = np.empty(self.nv - 6), np.empty(self.nv)
-        forces, achieved = np.empty((4 * n_feet, 3)), np.empty(2)
-        status, total = kern.tick(
-            self._par, M, h, e, a_ref, v_ref, v, w,
-            J_base, R_base, log_base,
-            swing is not None, J_sw, acc_sw, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
-            n_feet, J0, acc0, p0, R0, J1, acc1, p1, R1,
-            self.corners_in_sole, cx, cy,
-            ws.Hd, ws.gd, ws.A, ws.b, ws.JcT, ws.corners, ws.cop_used, ws.states,
-            ws.x, ws.y, ws.z,
-            self._damping, self._mj_from_pin, tau, dv, forces, achieved,
+        # The kernel shifts the command by the multibody offset when lip_exact: with the
+        # centroidal angular momentum changing at dL/dt, the COM obeys the LIP with ZMP p
+        # only if the feet's CoP is at p + (e_z x dL/dt) / F_z (SPEC section 9). dL/dt is
+        # that of the previous tick's solution, low-pass filtered (time constant
+        # ldot_filter), F_z its total vertical force.
+        status = kern.tick(
+            self._f, self._ints, self._ptr, ws.buf, ws.states, e, v, v_ref, a_ref, cop,
+            log_base, side[stance[0]], s1, sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
         )  # fmt: skip
         if status == kern.BAD_HULL:
             raise WbcError(
@@ -311,20 +302,15 @@ class WholeBodyController:
         if status == kern.MISS:
             self.misses += 1
             self._fallback(ws, stance)
-            total = kern.finish(
-                M, h, v, self._damping, ws.JcT, ws.x, ws.corners, self._mj_from_pin,
-                tau, dv, forces, achieved,
-            )  # fmt: skip
+            kern.finish(self._f, self._ints, self._ptr, ws.buf, v)
         else:
             self.hits += 1
         if self.lip_exact:
             # dL/dt = (A_g dv + dA_g v)_angular of this solution (overwrites data's
-            # kinematics, not needed any more this tick).
-            pin.computeCentroidalMomentumTimeVariation(model, data, q, v, dv)
-            ldot = data.dhg.angular
-            self._ldot += self._alpha * (ldot - self._ldot)
-            self._fz = max(total, 0.5 * self._weight)
-        return WbcSolution(tau=tau, dv=dv, cop=achieved, forces=forces)
+            # kinematics, not needed any more this tick), into the filter.
+            pin.computeCentroidalMomentumTimeVariation(model, data, q, v, ws.dv)
+            kern.update_ldot(self._f, self._ptr)
+        return ws.solution
 
     def last_qp(self) -> WbcQp:
         """The QP of the last :meth:`solve` (copies; raises RuntimeError before any)."""
@@ -372,8 +358,41 @@ class WholeBodyController:
             ws.x[:] = x
 
 
+def _pinocchio_arrays(
+    model: pin.Model, data: pin.Data, sole_frame_ids: dict[str, int]
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Views of the Pinocchio arrays the kernel reads (qp_kernels.X_*), and their addresses
+    (N_PTR,) int64.
+
+    Pinocchio rewrites these arrays in place (fixed-size members of ``data``, allocated
+    once), so the addresses stay valid while ``data`` lives; passing one address vector
+    instead of a dozen arrays saves the kernel call ~1.5 us of argument checking.
+    """
+    views = [None] * kern.N_PTR
+    views[kern.X_M] = data.M
+    views[kern.X_NLE] = data.nle
+    views[kern.X_J] = data.J
+    views[kern.X_R_BASE] = data.oMi[1].rotation
+    views[kern.X_P_BASE] = data.oMi[1].translation
+    views[kern.X_LDOT] = data.dhg.angular
+    for k, side in enumerate(SIDES):
+        fid = sole_frame_ids[side]
+        joint = model.frames[fid].parentJoint
+        at = kern.X_SOLE + kern.X_SIDE * k
+        views[at + kern.X_R_SOLE] = data.oMf[fid].rotation
+        views[at + kern.X_P_SOLE] = data.oMf[fid].translation
+        views[at + kern.X_R_JOINT] = data.oMi[joint].rotation
+        views[at + kern.X_V_JOINT] = data.v[joint].vector
+        views[at + kern.X_A_JOINT] = data.a[joint].vector
+    for view in views:
+        # the kernel reads matrices column-major, vectors contiguous, all in data's memory
+        assert view.dtype == np.float64 and view.flags.f_contiguous and not view.flags.owndata
+    return views, np.array([view.ctypes.data for view in views], dtype=np.int64)
+
+
 class _Workspace:
-    """Preallocated QP data for one contact state.
+    """Preallocated QP data for one stance and swing layout: views of one float buffer
+    ``buf`` (qp_kernels.buf_offsets) the kernels fill.
 
     Unknowns ``x = [dv (nv,), f / FORCE_SCALE (12 k,)]``: forces enter in units of
     FORCE_SCALE so that their columns have the magnitude of the accelerations' (the
@@ -385,18 +404,33 @@ class _Workspace:
         nf = 3 * n_corners
         n = nv + nf
         self.n = n
-        self.Hd = np.zeros((nv, nv))
-        self.gd = np.zeros(nv)
-        self.A = np.zeros((8, n))  # 6 floating-base dynamics rows, 2 CoP rows
-        self.b = np.zeros(8)
-        self.JcT = np.zeros((nv, nf))
-        self.corners = np.zeros((n_corners, 3))
-        self.cop_used = np.zeros(2)
+        o = kern.buf_offsets(nv, n_feet)
+        self.buf = buf = np.zeros(o[-1])
+
+        def view(at: int, *shape: int) -> np.ndarray:
+            return buf[o[at] : o[at] + int(np.prod(shape))].reshape(shape)
+
+        self.Hd = view(0, nv, nv)
+        self.gd = view(1, nv)
+        self.A = view(2, 8, n)  # 6 floating-base dynamics rows, 2 CoP rows
+        self.b = view(3, 8)
+        self.JcT = view(4, nv, nf)
+        self.corners = view(5, n_corners, 3)
+        self.cop_used = view(6, 2)
+        self.x = view(7, n)
+        self.y = view(8, 8)
+        self.z = view(9, 4 * n_corners)
+        #: The outputs, overwritten by every solve on this workspace.
+        self.solution = WbcSolution(
+            tau=view(10, nv - 6), dv=view(11, nv), cop=view(13, 2), forces=view(12, n_corners, 3)
+        )
+        self.dv = self.solution.dv
+        #: LOCAL_WORLD_ALIGNED Jacobians (stance soles, swing sole, base joint) and the
+        #: soles' classical accelerations the kernel gathered.
+        self.jacobians = view(14, 4, 6, nv)
+        self.accelerations = view(15, 3, 6)
         #: Corner states of the active set (qp_kernels), last tick's solution's.
         self.states = np.zeros(n_corners, dtype=np.int64)
-        self.x = np.zeros(n)
-        self.y = np.zeros(8)
-        self.z = np.zeros(4 * n_corners)
         # quadprog's form: min 1/2 x^T G x - a^T x s.t. C^T x >= bq, the first 8 equal.
         # The pyramid rows P f_c <= 0 become -P f_c >= 0; their columns are constant.
         self.G = np.zeros((n, n))
