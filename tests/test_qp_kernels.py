@@ -7,12 +7,15 @@
 - a degenerate optimum built by hand (a corner at the pyramid's apex, one sliding) found
   from a stale guess through the fallback route (quadprog, learn, exact re-solve);
 - the CoP clamp against :class:`biped_dcm.support.SupportPolygon`;
-- bit-identical results for inputs at different memory addresses.
+- bit-identical results for inputs at different memory addresses;
+- the frame Jacobians and classical accelerations gathered in the kernel against
+  Pinocchio's own functions, bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import quadprog
 
@@ -252,3 +255,41 @@ def test_results_do_not_depend_on_memory_layout():
         )
         assert ok
         assert np.array_equal(x, x0) and np.array_equal(y, y0) and np.array_equal(z, z0)
+
+
+# --------------------------------------------------------------------------- Pinocchio terms
+
+
+def test_frame_terms_equal_pinocchios_bit_for_bit(robot):
+    """frame_jacobian_lwa and frame_classical_acceleration_lwa, fed Pinocchio's joint-level
+    arrays (data.J, oMf, oMi, v, a after computeAllTerms), equal getFrameJacobian and
+    getFrameClassicalAcceleration (LOCAL_WORLD_ALIGNED) bit for bit at random states."""
+    model = robot.pin_model
+    data = model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    rng = np.random.default_rng(7)
+    lower = np.concatenate([-np.ones(7), model.lowerPositionLimit[7:]])
+    upper = np.concatenate([np.ones(7), model.upperPositionLimit[7:]])
+    jac, acc = np.empty((6, model.nv)), np.empty(6)
+    for _ in range(200):
+        q = pin.randomConfiguration(model, lower, upper)
+        v = rng.normal(0.0, 1.0, model.nv)
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        for fid in robot.sole_frame_ids.values():
+            frame = model.frames[fid]
+            joint = frame.parentJoint
+            chain = np.zeros(model.nv, np.int64)
+            for i in model.supports[joint][1:]:
+                chain[model.joints[i].idx_v : model.joints[i].idx_v + model.joints[i].nv] = 1
+            kern.frame_jacobian_lwa(data.J, data.oMf[fid].translation, chain, jac)
+            assert np.array_equal(jac, pin.getFrameJacobian(model, data, fid, lwa))
+            kern.frame_classical_acceleration_lwa(
+                data.oMi[joint].rotation,
+                data.v[joint].vector,
+                data.a[joint].vector,
+                frame.placement.translation,
+                acc,
+            )
+            expected = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            assert np.array_equal(acc, expected), acc - expected

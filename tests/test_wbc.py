@@ -444,3 +444,50 @@ def test_stance_must_have_one_or_two_feet(robot, sole_half):
         wbc.solve(q, ZERO, q, ZERO, ZERO, (), np.zeros(2))
     with pytest.raises(RuntimeError):
         WholeBodyController(robot, sole_half).last_qp()
+
+
+def test_gathered_frame_terms_are_pinocchios(robot, sole_half):
+    """The sole Jacobians, classical accelerations and the base's angular Jacobian the
+    kernel gathered from Pinocchio's arrays (through their addresses) equal Pinocchio's
+    getters on a fresh Data at the same state, bit for bit, solve after solve."""
+    model = robot.pin_model
+    data = model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    wbc = WholeBodyController(robot, sole_half)
+    for seed in range(4):
+        q, v, q_ref, swing, cop = moving_state(robot, seed)
+        for stance, task in ((("left",), swing), (BOTH, None)):
+            wbc.solve(q, v, q_ref, ZERO, ZERO, stance, cop if task else wbc_stand_cop(robot), task)
+            ws = wbc._last
+            pin.computeAllTerms(model, data, q, v)
+            sides = [*stance, swing.side] if task else list(stance)
+            slots = [0, 2] if task else [0, 1]
+            for side, slot in zip(sides, slots, strict=True):
+                fid = robot.sole_frame_ids[side]
+                assert np.array_equal(
+                    ws.jacobians[slot], pin.getFrameJacobian(model, data, fid, lwa)
+                )
+                acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+                assert np.array_equal(ws.accelerations[slot], acc)
+            J_base = pin.getJointJacobian(model, data, 1, lwa)
+            assert np.array_equal(ws.jacobians[3][3:], J_base[3:])
+
+
+def wbc_stand_cop(robot) -> np.ndarray:
+    """The midpoint of the two soles (2,) [m], inside the double-support polygon."""
+    return 0.5 * sum(robot.sole_pose(robot.q_stand, s).translation[:2] for s in SIDES)
+
+
+def test_solution_arrays_are_overwritten_by_the_next_solve_of_the_layout(robot, sole_half):
+    """As documented: a solve returns the controller's arrays for its layout (stance feet,
+    swing task or not); the next solve of that layout overwrites them, another layout's
+    solve does not."""
+    wbc = WholeBodyController(robot, sole_half, lip_exact=False)
+    q, v, q_ref, swing, cop = moving_state(robot, 0)
+    first = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    kept = first.tau.copy()
+    wbc.solve(robot.q_stand, ZERO, robot.q_stand, ZERO, ZERO, BOTH, wbc_stand_cop(robot))
+    assert np.array_equal(first.tau, kept)
+    q2, v2, q_ref2, swing2, cop2 = moving_state(robot, 1)
+    second = wbc.solve(q2, v2, q_ref2, ZERO, ZERO, ("left",), cop2, swing2)
+    assert second.tau is first.tau and not np.array_equal(first.tau, kept)

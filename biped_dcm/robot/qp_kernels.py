@@ -8,18 +8,26 @@ The QP, with unknowns ``x = [dv (nv,), f / FORCE_SCALE (3 per sole corner)]``::
 the forces) and the 2 CoP rows (on the f_z only); ``P`` the friction pyramid's rows
 ``(+-1, 0, -mu)``, ``(0, +-1, -mu)`` (they imply f_z >= 0).
 
-Here, from the Pinocchio quantities the Python side reads (M, h, Jacobians, frame
-placements and classical accelerations, log3 of orientations):
+Here, from Pinocchio's arrays after ``computeAllTerms`` and ``updateFramePlacements`` (M,
+nle, the joint Jacobians ``data.J``, placements, joint velocities and dv = 0 accelerations,
+read in place through their addresses) and the log3 of the base and swing orientations:
 
-- :func:`assemble`: the joint-space and world-frame tasks into ``H_dv``, ``g_dv``, the
+- :func:`frame_jacobian_lwa`, :func:`frame_classical_acceleration_lwa`: the soles'
+  LOCAL_WORLD_ALIGNED Jacobians and classical accelerations, Pinocchio's getters' results
+  bit for bit;
+- :func:`_assemble`: the joint-space and world-frame tasks into ``H_dv``, ``g_dv``, the
   corners and the contact Jacobian ``J_c^T``, the equality rows, the commanded CoP
-  projected onto the corners' convex hull shrunk by a margin;
+  (shifted by the multibody offset) projected onto the corners' convex hull shrunk by a
+  margin;
 - :func:`solve_on_states`: the QP's optimum exactly, on a guessed active set (corner
   states, below), accepted only if it is the optimum, with one correction of the guess;
 - :func:`learn_states`: the corner states of a solution found otherwise (the caller's
   fallback solver);
 - :func:`finish`: joint torques, corner forces and their CoP;
-- :func:`tick`: the three in one call, the common path of the 1 kHz loop.
+- :func:`tick`: all of it in one call, the common path of the 1 kHz loop, on a few
+  preallocated vectors (the controller's constants ``f``, a workspace ``buf`` per stance
+  layout, the address vector ``ptr``): a numba call costs ~0.13 us per argument;
+- :func:`update_ldot`: the low-pass filter of dL/dt for the next tick's offset.
 
 Corner states: *free* (0: no pyramid row active), *sliding* (a bit mask of the active
 rows, f_z > 0), *unloaded* (-1: f_c = 0, the pyramid's apex, where its four rows are

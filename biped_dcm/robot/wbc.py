@@ -95,7 +95,9 @@ class SwingTask:
 
 @dataclass
 class WbcSolution:
-    """One QP solve.
+    """One QP solve: views of the controller's buffers, one set per layout (one or two
+    stance feet, a swing task or not), overwritten by the next solve of the same layout
+    (the backend uses them within the tick; copy what must be kept).
 
     Attributes:
         tau: joint torques (12,) [N m] in MuJoCo actuator order.
