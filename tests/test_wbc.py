@@ -20,6 +20,7 @@ import pinocchio as pin
 import pytest
 import quadprog
 
+from biped_dcm.robot import qp_kernels as kern
 from biped_dcm.robot.model import SIDES, RobotModel
 from biped_dcm.robot.wbc import SwingTask, WbcError, WholeBodyController
 
@@ -491,3 +492,16 @@ def test_solution_arrays_are_overwritten_by_the_next_solve_of_the_layout(robot, 
     q2, v2, q_ref2, swing2, cop2 = moving_state(robot, 1)
     second = wbc.solve(q2, v2, q_ref2, ZERO, ZERO, ("left",), cop2, swing2)
     assert second.tau is first.tau and not np.array_equal(first.tau, kept)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_filtered_ldot_unfiltered_is_pinocchios_centroidal_rate(robot, sole_half, seed):
+    """Unfiltered, the dL/dt the controller keeps for the next offset (A_g dv + dA_g v from
+    computeAllTerms' centroidal map, in the kernel) equals Pinocchio's
+    computeCentroidalMomentumTimeVariation on the solved dv to 1e-12 relative."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(robot, sole_half, lip_exact=True, ldot_filter=0.0)
+    sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    _, _, ldot = centroidal(robot, q, v, sol.dv)
+    kept = wbc._f[kern.F_LDOT : kern.F_LDOT + 3]
+    np.testing.assert_allclose(kept, ldot, rtol=0.0, atol=1e-12 * np.abs(ldot).max())

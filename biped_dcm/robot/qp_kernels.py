@@ -27,7 +27,8 @@ read in place through their addresses) and the log3 of the base and swing orient
 - :func:`tick`: all of it in one call, the common path of the 1 kHz loop, on a few
   preallocated vectors (the controller's constants ``f``, a workspace ``buf`` per stance
   layout, the address vector ``ptr``): a numba call costs ~0.13 us per argument;
-- :func:`update_ldot`: the low-pass filter of dL/dt for the next tick's offset.
+- :func:`update_ldot` (by :func:`finish`): dL/dt of the solution and its low-pass filter,
+  for the next tick's multibody offset.
 
 Corner states: *free* (0: no pyramid row active), *sliding* (a bit mask of the active
 rows, f_z > 0), *unloaded* (-1: f_c = 0, the pyramid's apex, where its four rows are
@@ -796,9 +797,9 @@ def frame_classical_acceleration_lwa(R_joint, v_joint, a_joint, t, out) -> None:
 
 # Entries of the address vector ``ptr`` of tick (float64 arrays Pinocchio rewrites in place;
 # matrices column-major): M (nv, nv), nle (nv,), data.J (6, nv), the base joint's rotation
-# (3, 3) and position (3,), dL/dt (3,) of the dL/dt pass, then from X_SOLE, X_SIDE entries
-# per side (left, right).
-X_M, X_NLE, X_J, X_R_BASE, X_P_BASE, X_LDOT, X_SOLE = 0, 1, 2, 3, 4, 5, 6
+# (3, 3) and position (3,), the centroidal map A_g and its rate dA_g (6, nv), then from
+# X_SOLE, X_SIDE entries per side (left, right).
+X_M, X_NLE, X_J, X_R_BASE, X_P_BASE, X_AG, X_DAG, X_SOLE = 0, 1, 2, 3, 4, 5, 6, 7
 #: Per side: the sole frame's rotation (3, 3) and position (3,) (data.oMf), its joint's
 #: rotation (3, 3) (data.oMi), velocity and acceleration (6,) (data.v, data.a).
 X_R_SOLE, X_P_SOLE, X_R_JOINT, X_V_JOINT, X_A_JOINT, X_SIDE = 0, 1, 2, 3, 4, 5
@@ -881,13 +882,22 @@ def _sole(ptr, f, ints, side, nv, J_world, J_out, acc_out):
 
 
 @njit(cache=True)
-def update_ldot(f, ptr) -> None:
-    """The dL/dt low-pass filter on the dL/dt pass's result (its address ``ptr[X_LDOT]``),
-    and the floored vertical force F_FZ of the last solve's F_TOTAL."""
-    ldot = _vec(ptr[X_LDOT], 3)
+def update_ldot(f, ptr, dv, v) -> None:
+    """The dL/dt low-pass filter on this solution's dL/dt = (A_g dv + dA_g v)_angular
+    (computeAllTerms' centroidal map and its time variation, addresses ``ptr[X_AG]``,
+    ``ptr[X_DAG]``), and the floored vertical force F_FZ of its total F_TOTAL."""
+    nv = v.shape[0]
+    Ag = _mat(ptr[X_AG], 6, nv)
+    dAg = _mat(ptr[X_DAG], 6, nv)
     alpha = f[F_ALPHA]
     for i in range(3):
-        f[F_LDOT + i] += alpha * (ldot[i] - f[F_LDOT + i])
+        s = 0.0
+        for k in range(nv):
+            s += Ag[3 + i, k] * dv[k]
+        t = 0.0
+        for k in range(nv):
+            t += dAg[3 + i, k] * v[k]
+        f[F_LDOT + i] += alpha * ((s + t) - f[F_LDOT + i])
     total, floor = f[F_TOTAL], f[F_HALF_WEIGHT]
     f[F_FZ] = floor if floor > total else total
 
@@ -1007,6 +1017,8 @@ def finish(f, ints, ptr, buf, v) -> None:
         buf[o[12] : o[12] + 3 * nc].reshape((nc, 3)),
         buf[o[13] : o[13] + 2],
     )
+    if f[F_LIP] != 0.0:
+        update_ldot(f, ptr, buf[o[11] : o[11] + nv], v)
 
 
 def warm_up(nv: int = 18) -> None:
@@ -1024,7 +1036,7 @@ def warm_up(nv: int = 18) -> None:
     M = np.asfortranarray(np.eye(nv))
     J = np.zeros((6, nv), order="F")
     R = np.asfortranarray(np.eye(3))
-    keep = [M, np.zeros(nv), J, R, np.zeros(3), np.zeros(3)]
+    keep = [M, np.zeros(nv), J, R, np.zeros(3), J, J]
     for side in range(2):
         keep += [R, np.array([0.0, 0.1 * side, 0.0]), R, np.zeros(6), np.zeros(6)]
     ptr = np.array([a.ctypes.data for a in keep], np.int64)
@@ -1045,5 +1057,4 @@ def warm_up(nv: int = 18) -> None:
             np.eye(nv), np.zeros(nv), A, np.zeros(8), states, 0.5, 1.0,
             np.zeros(n), np.zeros(8), np.zeros(4 * 4 * n_feet), 2,
         )  # fmt: skip
-    update_ldot(f, ptr)
     del keep

@@ -271,9 +271,11 @@ class WholeBodyController:
             raise WbcError(f"the whole-body QP needs one or two stance feet, got {stance}")
         ws = self._last = self._ws[2 * n_feet - 2 + (swing is not None)]
 
-        # One Pinocchio pass: M, nle, joint Jacobians, and the joint accelerations at
-        # dv = 0 (what the soles' classical accelerations read: the dJ v terms). The
-        # kernel reads them, and the frame placements, in place (_pinocchio_arrays).
+        # One Pinocchio pass: M, nle, joint Jacobians, the joint accelerations at dv = 0
+        # (what the soles' classical accelerations read: the dJ v terms), and the
+        # centroidal map A_g and its rate dA_g (dL/dt = (A_g dv + dA_g v)_angular of the
+        # solution, for the next tick's offset). The kernel reads them, and the frame
+        # placements, in place (_pinocchio_arrays).
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
         e = pin.difference(model, q, q_ref)
@@ -291,7 +293,7 @@ class WholeBodyController:
         # centroidal angular momentum changing at dL/dt, the COM obeys the LIP with ZMP p
         # only if the feet's CoP is at p + (e_z x dL/dt) / F_z (SPEC section 9). dL/dt is
         # that of the previous tick's solution, low-pass filtered (time constant
-        # ldot_filter), F_z its total vertical force.
+        # ldot_filter), F_z its total vertical force (qp_kernels.update_ldot).
         status = kern.tick(
             self._f, self._ints, self._ptr, ws.buf, ws.states, e, v, v_ref, a_ref, cop,
             log_base, side[stance[0]], s1, sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
@@ -307,11 +309,6 @@ class WholeBodyController:
             kern.finish(self._f, self._ints, self._ptr, ws.buf, v)
         else:
             self.hits += 1
-        if self.lip_exact:
-            # dL/dt = (A_g dv + dA_g v)_angular of this solution (overwrites data's
-            # kinematics, not needed any more this tick), into the filter.
-            pin.computeCentroidalMomentumTimeVariation(model, data, q, v, ws.dv)
-            kern.update_ldot(self._f, self._ptr)
         return ws.solution
 
     def last_qp(self) -> WbcQp:
@@ -376,7 +373,8 @@ def _pinocchio_arrays(
     views[kern.X_J] = data.J
     views[kern.X_R_BASE] = data.oMi[1].rotation
     views[kern.X_P_BASE] = data.oMi[1].translation
-    views[kern.X_LDOT] = data.dhg.angular
+    views[kern.X_AG] = data.Ag
+    views[kern.X_DAG] = data.dAg
     for k, side in enumerate(SIDES):
         fid = sole_frame_ids[side]
         joint = model.frames[fid].parentJoint
