@@ -83,7 +83,8 @@ def test_quaternion_matches_pinocchio():
 
 
 def test_frame_jacobian_is_pinocchios(robot):
-    """The LOCAL_WORLD_ALIGNED sole Jacobians from data.J equal getFrameJacobian's, bit for bit."""
+    """The LOCAL_WORLD_ALIGNED sole Jacobians from data.J equal getFrameJacobian's to rounding
+    (bit for bit with this Pinocchio build; see tests/test_qp_kernels.py)."""
     rng = np.random.default_rng(22)
     model, data = robot.pin_model, robot.pin_model.createData()
     out = np.empty((6, 6))
@@ -95,7 +96,8 @@ def test_frame_jacobian_is_pinocchios(robot):
             v0 = robot.pin_idx_v[list(robot.joint_names).index(LEG_JOINTS[side][0])]
             kernels.frame_jacobian_lwa(data.J, data.oMf[fid].translation, v0, out)
             J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            np.testing.assert_array_equal(out, J[:, v0 : v0 + 6])
+            ref = J[:, v0 : v0 + 6]
+            np.testing.assert_allclose(out, ref, rtol=0, atol=1e-15 * np.abs(ref).max())
 
 
 # ---------------------------------------------------------------------------- 6 x 6 solves

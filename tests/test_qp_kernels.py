@@ -263,7 +263,10 @@ def test_results_do_not_depend_on_memory_layout():
 def test_frame_terms_equal_pinocchios_bit_for_bit(robot):
     """frame_jacobian_lwa and frame_classical_acceleration_lwa, fed Pinocchio's joint-level
     arrays (data.J, oMf, oMi, v, a after computeAllTerms), equal getFrameJacobian and
-    getFrameClassicalAcceleration (LOCAL_WORLD_ALIGNED) bit for bit at random states."""
+    getFrameClassicalAcceleration (LOCAL_WORLD_ALIGNED) at random states, to rounding
+    (1e-15 of the largest entry: the kernel follows Eigen's order of additions, so with
+    this Pinocchio build they agree bit for bit, but the loop's reproducibility rests on
+    the kernel alone, not on matching another build's summation order)."""
     model = robot.pin_model
     data = model.createData()
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -283,7 +286,10 @@ def test_frame_terms_equal_pinocchios_bit_for_bit(robot):
             for i in model.supports[joint][1:]:
                 chain[model.joints[i].idx_v : model.joints[i].idx_v + model.joints[i].nv] = 1
             kern.frame_jacobian_lwa(data.J, data.oMf[fid].translation, chain, jac)
-            assert np.array_equal(jac, pin.getFrameJacobian(model, data, fid, lwa))
+            expected_jac = pin.getFrameJacobian(model, data, fid, lwa)
+            np.testing.assert_allclose(
+                jac, expected_jac, rtol=0, atol=1e-15 * np.abs(expected_jac).max()
+            )
             kern.frame_classical_acceleration_lwa(
                 data.oMi[joint].rotation,
                 data.v[joint].vector,
@@ -292,4 +298,4 @@ def test_frame_terms_equal_pinocchios_bit_for_bit(robot):
                 acc,
             )
             expected = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            assert np.array_equal(acc, expected), acc - expected
+            np.testing.assert_allclose(acc, expected, rtol=0, atol=1e-15 * np.abs(expected).max())

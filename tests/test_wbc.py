@@ -450,7 +450,8 @@ def test_stance_must_have_one_or_two_feet(robot, sole_half):
 def test_gathered_frame_terms_are_pinocchios(robot, sole_half):
     """The sole Jacobians, classical accelerations and the base's angular Jacobian the
     kernel gathered from Pinocchio's arrays (through their addresses) equal Pinocchio's
-    getters on a fresh Data at the same state, bit for bit, solve after solve."""
+    getters on a fresh Data at the same state, solve after solve, to rounding (1e-15 of
+    the largest entry; see tests/test_qp_kernels.py for why not bit for bit)."""
     model = robot.pin_model
     data = model.createData()
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -465,13 +466,16 @@ def test_gathered_frame_terms_are_pinocchios(robot, sole_half):
             slots = [0, 2] if task else [0, 1]
             for side, slot in zip(sides, slots, strict=True):
                 fid = robot.sole_frame_ids[side]
-                assert np.array_equal(
-                    ws.jacobians[slot], pin.getFrameJacobian(model, data, fid, lwa)
-                )
+                J = pin.getFrameJacobian(model, data, fid, lwa)
+                np.testing.assert_allclose(ws.jacobians[slot], J, rtol=0, atol=1e-15 * abs(J).max())
                 acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-                assert np.array_equal(ws.accelerations[slot], acc)
-            J_base = pin.getJointJacobian(model, data, 1, lwa)
-            assert np.array_equal(ws.jacobians[3][3:], J_base[3:])
+                np.testing.assert_allclose(
+                    ws.accelerations[slot], acc, rtol=0, atol=1e-15 * np.abs(acc).max()
+                )
+            J_base = pin.getJointJacobian(model, data, 1, lwa)[3:]
+            np.testing.assert_allclose(
+                ws.jacobians[3][3:], J_base, rtol=0, atol=1e-15 * np.abs(J_base).max()
+            )
 
 
 def wbc_stand_cop(robot) -> np.ndarray:
