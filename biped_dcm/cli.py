@@ -229,6 +229,8 @@ def cmd_run(args) -> int:
         if show:
             print(f"\r  t = {t:6.2f} / {total:.2f} s", end="", file=sys.stderr, flush=True)
 
+    if not args.quiet:
+        _note_first_compile(scenario.backend)
     try:
         result, _ = run_one(args.scenario, args.controller, rrd, progress)
     except KeyboardInterrupt as exc:
@@ -324,11 +326,13 @@ def cmd_check(args) -> int:
     results: dict[str, dict[str, Any]] = {}
     tty = sys.stderr.isatty()
     if jobs == 1:
+        if "mujoco" in {_backend_of(p) for p in paths}:
+            _note_first_compile("mujoco")
         for i, path in enumerate(paths):
             results[path] = _check_worker(path, args.out)
             _check_progress(i + 1, len(paths), results[path], tty)
     else:
-        _preload()
+        _preload({_backend_of(p) for p in paths})
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             # Longest first (robot before point mass) so no worker idles at the end.
             futures = {
@@ -348,15 +352,46 @@ def cmd_check(args) -> int:
     return EXIT_OK if all(r.get("passed") for r in ordered) else EXIT_FAILED
 
 
-def _preload() -> None:
-    """Import the loop and the robot backend (MuJoCo, Pinocchio, the compiled kernels)
-    once, before the worker processes are forked from this one: each then starts with
-    them loaded instead of spending ~1.5 s importing them itself."""
+def _note_first_compile(backend: str) -> None:
+    """Say so when a robot run is about to compile the loop's kernels (~30 s, once)."""
+    if backend != "mujoco":
+        return
+    from biped_dcm.robot.jit import kernels_cached
+
+    if not kernels_cached():
+        print(
+            "biped-dcm: compiling the robot loop's numba kernels (first run after installing "
+            "or updating: ~30 s; cached afterwards)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _preload(backends: set[str]) -> None:
+    """Import the loop and the robot backend (MuJoCo, Pinocchio) and load the compiled
+    kernels once, before the worker processes are forked from this one: each then starts
+    with them loaded instead of spending ~1.5 s (or, on a first run, ~30 s of compiling)
+    doing it itself."""
     if multiprocessing.get_start_method() != "fork":
         return
-    import biped_dcm.backends.mujoco  # noqa: F401
     import biped_dcm.loop  # noqa: F401
     import biped_dcm.recording  # noqa: F401
+
+    if "mujoco" in backends:
+        import biped_dcm.backends.mujoco  # noqa: F401
+        from biped_dcm.robot.jit import load_kernels
+
+        _note_first_compile("mujoco")
+        load_kernels()
+
+
+def _backend_of(path: str) -> str | None:
+    from biped_dcm.scenario import load_scenario
+
+    try:
+        return load_scenario(path).backend
+    except BipedDCMError:
+        return None
 
 
 def _expected_cost(path: str) -> float:

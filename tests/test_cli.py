@@ -186,9 +186,12 @@ def test_check_table_and_junit(tmp_path, capsys):
 
 def test_unknown_push_body_on_the_robot_exits_2(tmp_path, capsys):
     """A push on a body the robot does not have: exit 2 naming the key and the bodies."""
-    text = GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
-        "omega = 4.427", "com_height = 0.57"
-    ) + "\n[[push]]\nstart = 0.5\nduration = 0.1\nforce = [10.0, 0.0]\nbody = \"nose\"\n"
+    text = (
+        GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
+            "omega = 4.427", "com_height = 0.57"
+        )
+        + '\n[[push]]\nstart = 0.5\nduration = 0.1\nforce = [10.0, 0.0]\nbody = "nose"\n'
+    )
     path = _write(tmp_path, text)
     assert main(["run", str(path), "--no-rrd", "--json", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err
@@ -197,3 +200,22 @@ def test_unknown_push_body_on_the_robot_exits_2(tmp_path, capsys):
     rrd = tmp_path / "bad.rrd"
     assert main(["run", str(path), "--rrd", str(rrd)]) == 2
     assert not rrd.exists()
+
+
+def test_first_robot_run_says_it_compiles_the_kernels(tmp_path, capsys, monkeypatch):
+    """With the kernel cache empty, a robot run first says that it compiles (~30 s); with
+    it filled (as after any robot run), nothing is said."""
+    import biped_dcm.robot.jit as jit
+
+    jit.load_kernels()
+    assert jit.kernels_cached()  # compiled or loaded: the cache beside the package is there
+    text = GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
+        "omega = 4.427", "com_height = 0.57"
+    )
+    path = _write(tmp_path, text)
+    args = ["run", str(path), "--no-rrd", "--json", str(tmp_path / "r.json")]
+    main(args)
+    assert "compiling" not in capsys.readouterr().err
+    monkeypatch.setattr(jit, "kernels_cached", lambda: False)
+    main(args)
+    assert "compiling the robot loop's numba kernels" in capsys.readouterr().err
