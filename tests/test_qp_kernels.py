@@ -260,7 +260,7 @@ def test_results_do_not_depend_on_memory_layout():
 # --------------------------------------------------------------------------- Pinocchio terms
 
 
-def test_frame_terms_equal_pinocchios_bit_for_bit(robot):
+def test_frame_terms_equal_pinocchios(robot):
     """frame_jacobian_lwa and frame_classical_acceleration_lwa, fed Pinocchio's joint-level
     arrays (data.J, oMf, oMi, v, a after computeAllTerms), equal getFrameJacobian and
     getFrameClassicalAcceleration (LOCAL_WORLD_ALIGNED) at random states, to rounding
