@@ -350,7 +350,7 @@ class StateConverter:
         self.v = np.zeros(robot.pin_model.nv)
         self._quat = np.zeros(4)
         self._conj = np.zeros(4)
-        self._lin = np.zeros(3)
+        self._v_lin = self.v[0:3]  # a view: MuJoCo writes the rotated velocity into v
         qa, qi = robot.mj_qpos_adr, robot.pin_idx_q
         va, vi = robot.mj_qvel_adr, robot.pin_idx_v
         # This model's joints share one order in both (checked, not assumed).
@@ -371,9 +371,7 @@ class StateConverter:
         q[3:6] = quat[1:4]
         q[6] = quat[0]
         mujoco.mju_negQuat(conj, quat)
-        self._lin[:] = qvel[0:3]
-        mujoco.mju_rotVecQuat(self._lin, self._lin.copy(), conj)
-        v[0:3] = self._lin
+        mujoco.mju_rotVecQuat(self._v_lin, qvel[0:3], conj)
         v[3:6] = qvel[3:6]
         if self._same_order:
             q[7:] = qpos[7:]
