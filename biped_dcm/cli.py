@@ -325,19 +325,23 @@ def cmd_check(args) -> int:
     jobs = min(jobs, len(paths))
     results: dict[str, dict[str, Any]] = {}
     tty = sys.stderr.isatty()
+    # Loaded here only to plan the run (the workers load their own; a bad file becomes
+    # its worker's error row).
+    scenarios = {p: _load_or_none(p) for p in paths}
+    robot = any(sc is not None and sc.backend == "mujoco" for sc in scenarios.values())
+    if robot:
+        _note_first_compile("mujoco")
     if jobs == 1:
-        if "mujoco" in {_backend_of(p) for p in paths}:
-            _note_first_compile("mujoco")
         for i, path in enumerate(paths):
             results[path] = _check_worker(path, args.out)
             _check_progress(i + 1, len(paths), results[path], tty)
     else:
-        _preload({_backend_of(p) for p in paths})
+        _preload(robot)
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             # Longest first (robot before point mass) so no worker idles at the end.
             futures = {
                 pool.submit(_check_worker, p, args.out): p
-                for p in sorted(paths, key=_expected_cost, reverse=True)
+                for p in sorted(paths, key=lambda p: _expected_cost(scenarios[p]), reverse=True)
             }
             for i, fut in enumerate(as_completed(futures)):
                 results[futures[fut]] = fut.result()
@@ -367,40 +371,36 @@ def _note_first_compile(backend: str) -> None:
         )
 
 
-def _preload(backends: set[str]) -> None:
-    """Import the loop and the robot backend (MuJoCo, Pinocchio) and load the compiled
-    kernels once, before the worker processes are forked from this one: each then starts
-    with them loaded instead of spending ~1.5 s (or, on a first run, ~30 s of compiling)
-    doing it itself."""
+def _preload(robot: bool) -> None:
+    """Import the loop and, for ``robot`` scenarios, the robot backend (MuJoCo, Pinocchio)
+    and the compiled kernels once, before the worker processes are forked from this one:
+    each then starts with them loaded instead of spending ~1.5 s (or, on a first run,
+    ~30 s of compiling) doing it itself."""
     if multiprocessing.get_start_method() != "fork":
         return
     import biped_dcm.loop  # noqa: F401
     import biped_dcm.recording  # noqa: F401
 
-    if "mujoco" in backends:
+    if robot:
         import biped_dcm.backends.mujoco  # noqa: F401
         from biped_dcm.robot.jit import load_kernels
 
-        _note_first_compile("mujoco")
         load_kernels()
 
 
-def _backend_of(path: str) -> str | None:
+def _load_or_none(path: str):
+    """The scenario in ``path``, or ``None`` if the file is invalid."""
     from biped_dcm.scenario import load_scenario
 
     try:
-        return load_scenario(path).backend
+        return load_scenario(path)
     except BipedDCMError:
         return None
 
 
-def _expected_cost(path: str) -> float:
-    """Rough run cost of a scenario file for scheduling (robot >> point mass)."""
-    from biped_dcm.scenario import load_scenario
-
-    try:
-        sc = load_scenario(path)
-    except BipedDCMError:
+def _expected_cost(sc) -> float:
+    """Rough run cost of a scenario (``None``: invalid) for scheduling (robot >> point mass)."""
+    if sc is None:
         return 0.0
     sim_time = len(sc.plan.footsteps) * sc.plan.step_time + sc.sim.settle
     return sim_time * (100.0 if sc.backend == "mujoco" else 1.0)
