@@ -15,12 +15,19 @@ KERNEL_MODULES = ("ik_kernels", "qp_kernels")
 
 
 def kernels_cached() -> bool:
-    """Whether numba's cache beside the package holds the loop's kernels (their index
-    files); ``True`` when the cache lives elsewhere (``NUMBA_CACHE_DIR``), unknown here."""
+    """Whether numba's cache beside the package holds the loop's kernels: index files
+    written since their module last changed (numba keys its cache on the source file's
+    modification time). ``True`` when the cache lives elsewhere (``NUMBA_CACHE_DIR``),
+    unknown here."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return True
-    folder = Path(__file__).resolve().parent / "__pycache__"
-    return all(any(folder.glob(f"{name}.*.nbi")) for name in KERNEL_MODULES)
+    here = Path(__file__).resolve().parent
+    for name in KERNEL_MODULES:
+        source = (here / f"{name}.py").stat().st_mtime
+        index = [p.stat().st_mtime for p in (here / "__pycache__").glob(f"{name}.*.nbi")]
+        if not index or max(index) < source:
+            return False
+    return True
 
 
 def load_kernels() -> None:
