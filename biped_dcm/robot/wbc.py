@@ -384,9 +384,15 @@ def _pinocchio_arrays(
         views[at + kern.X_R_JOINT] = data.oMi[joint].rotation
         views[at + kern.X_V_JOINT] = data.v[joint].vector
         views[at + kern.X_A_JOINT] = data.a[joint].vector
-    for view in views:
-        # the kernel reads matrices column-major, vectors contiguous, all in data's memory
-        assert view.dtype == np.float64 and view.flags.f_contiguous and not view.flags.owndata
+    for i, view in enumerate(views):
+        # The kernel reads matrices column-major, vectors contiguous, all in data's memory:
+        # checked always (not an assert, which python -O drops), since a wrong guess here
+        # would have the kernel read stray memory.
+        if not (view.dtype == np.float64 and view.flags.f_contiguous and not view.flags.owndata):
+            raise RuntimeError(
+                f"Pinocchio array {i} is not a float64 column-major view into its Data "
+                f"(dtype {view.dtype}, flags {view.flags}): this Pinocchio is not supported"
+            )
     return views, np.array([view.ctypes.data for view in views], dtype=np.int64)
 
 
