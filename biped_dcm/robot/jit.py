@@ -42,4 +42,4 @@ def load_kernels() -> None:
 
     robot = robot_model()
     WholeBodyIK(robot)
-    WholeBodyController(robot, (0.11, 0.06))
+    WholeBodyController(robot, (0.11, 0.06))  # any sole size compiles the same kernels
