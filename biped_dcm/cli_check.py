@@ -1,6 +1,6 @@
 """``biped-dcm check``: every scenario under the given paths, in parallel worker
 processes; a pass/fail table and JUnit XML. Each scenario runs as ``biped-dcm run``
-would (:func:`biped_dcm.cli.run_one`); a file found invalid is an ``ERROR`` row, a run
+would (:func:`biped_dcm.cli_run.run_one`); a file found invalid is an ``ERROR`` row, a run
 that crashed or that a solver failure ended without a fall a ``CRASH`` row."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from biped_dcm import cli
-from biped_dcm.errors import BipedDCMError, ScenarioError
+from biped_dcm import cli_output, cli_run, cli_signals
+from biped_dcm.errors import BipedDCMError, RunError, ScenarioError, UsageError
 
 
 def _check_worker(path: str, out: str | None) -> dict[str, Any]:
@@ -23,9 +23,9 @@ def _check_worker(path: str, out: str | None) -> dict[str, Any]:
     stem = safe_name(Path(path).stem)
     rrd = str(Path(out) / f"{stem}.rrd") if out else None
     try:
-        result, _ = cli.run_one(path, rrd=rrd)
+        result, _ = cli_run.run_one(path, rrd=rrd)
         if out:
-            cli._write_json(result, str(Path(out) / f"{stem}.json"))
+            cli_output.write_json(result, str(Path(out) / f"{stem}.json"))
     except ScenarioError as exc:
         return _error_row(path, stem, str(exc), crashed=False)
     except BipedDCMError as exc:
@@ -41,11 +41,11 @@ def _worker_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_DFL)
-    cli._release_signals()
+    cli_signals.release_signals()
 
 
 def _error_row(path: str, stem: str, message: str, crashed: bool) -> dict[str, Any]:
-    message = cli._one_line(message, 1000)
+    message = cli_output.one_line(message, 1000)
     return {
         "scenario": stem,
         "path": path,
@@ -67,14 +67,16 @@ def cmd_check(args) -> int:
     from biped_dcm.scenario import find_scenarios
 
     if args.jobs is not None and args.jobs < 1:
-        raise cli.UsageError(f"--jobs: must be at least 1 (got {args.jobs})")
+        raise UsageError(f"--jobs: must be at least 1 (got {args.jobs})")
     paths = [str(p) for p in find_scenarios(args.paths)]
     if not paths:
-        raise cli.UsageError(", ".join(args.paths) + ": no scenario files (*.toml) found")
+        raise UsageError(", ".join(args.paths) + ": no scenario files (*.toml) found")
     if args.junit:
-        cli.check_output_path(args.junit, "--junit")
+        cli_output.check_output_path(args.junit, "--junit")
     if args.out:
-        cli.check_output_path(str(Path(args.out) / "probe.json"), "--out", cli._JSON_BYTES)
+        cli_output.check_output_path(
+            str(Path(args.out) / "probe.json"), "--out", cli_output.JSON_BYTES
+        )
     jobs = args.jobs or (os.cpu_count() or 1)
     jobs = min(jobs, len(paths))
     results: dict[str, dict[str, Any]] = {}
@@ -84,7 +86,7 @@ def cmd_check(args) -> int:
     scenarios = {p: _load_or_none(p) for p in paths}
     robot = any(sc is not None and sc.backend == "mujoco" for sc in scenarios.values())
     if robot:
-        cli._note_first_compile("mujoco")
+        cli_run.note_first_compile("mujoco")
     if jobs == 1:
         for i, path in enumerate(paths):
             results[path] = _check_worker(path, args.out)
@@ -125,12 +127,12 @@ def cmd_check(args) -> int:
         try:
             write_text_atomic(args.junit, junit_xml(ordered) + "\n")
         except OSError as exc:
-            raise cli.RunError(f"cannot write {args.junit}: {exc.strerror or exc}") from None
-    if any(cli._run_failed(r) for r in ordered):
-        return cli.EXIT_RUN_ERROR
+            raise RunError(f"cannot write {args.junit}: {exc.strerror or exc}") from None
+    if any(cli_run.run_failed(r) for r in ordered):
+        return cli_output.EXIT_RUN_ERROR
     if any(r.get("error") for r in ordered):
-        return cli.EXIT_BAD_INPUT
-    return cli.EXIT_OK if all(r.get("passed") for r in ordered) else cli.EXIT_FAILED
+        return cli_output.EXIT_BAD_INPUT
+    return cli_output.EXIT_OK if all(r.get("passed") for r in ordered) else cli_output.EXIT_FAILED
 
 
 def _preload(robot: bool) -> None:
@@ -182,7 +184,7 @@ def _check_progress(done: int, total: int, r: dict[str, Any], tty: bool) -> None
 def _status(r: dict[str, Any]) -> str:
     """``CRASH`` (the run raised, or a solver failure ended it without a fall), ``ERROR``
     (invalid input), ``pass`` or ``FAIL``."""
-    if cli._run_failed(r):
+    if cli_run.run_failed(r):
         return "CRASH"
     if r.get("error"):
         return "ERROR"
@@ -203,8 +205,8 @@ def _print_table(results: list[dict[str, Any]]) -> None:
                 r.get("backend", "-"),
                 ctrl,
                 fell,
-                cli._mm(m.get("dcm_error_max")),
-                cli._mm(m.get("dcm_error_final")),
+                cli_output.mm(m.get("dcm_error_max")),
+                cli_output.mm(m.get("dcm_error_final")),
                 f"{r.get('wall_time') or 0:.1f}s",
             )
         )

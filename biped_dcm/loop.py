@@ -121,12 +121,17 @@ def _check_robot_start(scenario: Scenario) -> None:
         )
 
 
+#: Ticks between two questions to ``run_scenario``'s ``stop_when``.
+STOP_EVERY = 10
+
+
 def run_scenario(
     scenario: Scenario,
     recorder,
     progress: Callable[[float, float], None] | None = None,
     *,
     backend: Backend | None = None,
+    stop_when: Callable[[RunLog, Backend], str | None] | None = None,
 ) -> RunLog:
     """Run one scenario closed loop; always returns what was simulated.
 
@@ -137,6 +142,9 @@ def run_scenario(
         progress: called now and then with (sim time, total sim time) [s].
         backend: the world to run in, built for this scenario and its plan
             (:func:`build_plan`), not yet run; default :func:`make_backend`'s.
+        stop_when: asked every :data:`STOP_EVERY` ticks with the log so far and the backend;
+            a text (why) ends the run there, as a run that reached its end
+            (:attr:`RunLog.stopped_early`); ``None`` goes on.
 
     A solver failure mid-run (any :class:`~biped_dcm.errors.BipedDCMError`) ends the
     run. It is a fall when the backend finds a physical cause for it (a sole tipping,
@@ -257,6 +265,12 @@ def run_scenario(
             if (tick + 1) % RECORD_BLOCK == 0:
                 plots.copy(tick + 1)
                 rec.maybe_flush(tick + 1)
+            if stop_when is not None and (tick + 1) % STOP_EVERY == 0:
+                why = stop_when(log, backend)
+                if why is not None:
+                    log.stopped_early = why
+                    rec.event(t + dt, f"run stopped early: {why}")
+                    break
             t_measure += c1 - c0
             t_control += c2 - c1
             t_record += c3 - c2 + clock() - c4

@@ -52,19 +52,15 @@ def _recovery(
     """
     if i_end >= i1:
         return None, "no tick after the push's end (before the next push or the run's end)"
-    for name, key, what, scale, unit in _RECOVERY_CHECKS:
-        values = series.get(name)
-        if values is None:
-            continue
-        seg = values[i0:i1]
-        bound = getattr(spec, key)
-        over = np.nonzero(seg > bound)[0]
-        if len(over):
-            j = int(over[0])
-            return None, (
-                f"{what} {scale * float(np.max(seg)):.3g} {unit}, over recovery.{key} = "
-                f"{scale * bound:g} {unit} from t = {(i0 + j) * dt:.3f} s"
-            )
+    broken = first_violation(series, spec, i0, i1)
+    if broken is not None:
+        name, key, tick = broken
+        _, _, what, scale, unit = next(c for c in _RECOVERY_CHECKS if c[0] == name)
+        peak = scale * float(np.max(series[name][i0:i1]))
+        return None, (
+            f"{what} {peak:.3g} {unit}, over recovery.{key} = "
+            f"{scale * getattr(spec, key):g} {unit} from t = {tick * dt:.3f} s"
+        )
     back = np.nonzero(err[i_end:i1] <= spec.dcm_error)[0]
     if not len(back):
         return None, (
@@ -72,6 +68,26 @@ def _recovery(
             f"(recovery.dcm_error) by t = {(i1 - 1) * dt:.3f} s"
         )
     return i_end + int(back[0]), None
+
+
+def dcm_error(log: RunLog, start: int, stop: int) -> np.ndarray:
+    """The DCM's distance from the plan [m] on ticks ``[start, stop)``: what the
+    ``dcm_error_*`` metrics and the recovery of a push are judged on."""
+    e = log.dcm_measured[start:stop] - log.dcm_planned[start:stop]
+    return np.hypot(e[:, 0], e[:, 1])
+
+
+def first_violation(series: dict, spec: RecoverySpec, start: int, stop: int):
+    """The first of the feet's recovery conditions broken on ticks ``[start, stop)`` of
+    the per-tick ``series``: ``(series name, recovery key, tick)`` or ``None``."""
+    for name, key, *_ in _RECOVERY_CHECKS:
+        values = series.get(name)
+        if values is None:
+            continue
+        over = np.nonzero(values[start:stop] > getattr(spec, key))[0]
+        if len(over):
+            return name, key, start + int(over[0])
+    return None
 
 
 def _vec(v) -> list[float] | None:
@@ -91,8 +107,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
     """The results dictionary of a run (see README, "Results JSON")."""
     sc, plan, n, dt = log.scenario, log.plan, log.ticks, log.dt
     t = log.time[:n]
-    err_vec = log.dcm_measured[:n] - log.dcm_planned[:n]
-    err = np.hypot(err_vec[:, 0], err_vec[:, 1]) if n else np.zeros(0)
+    err = dcm_error(log, 0, n)
 
     steps = []
     for k in range(plan.n_steps):
@@ -179,6 +194,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "fall_reason": log.fall_reason,
         "fall_cause": log.fall_cause,
         "interrupted": log.interrupted,
+        "stopped_early": log.stopped_early,
         "error": None if log.fell else log.error,
         "sim_time": sim_time,
         "wall_time": log.wall_time,

@@ -61,6 +61,9 @@ class RunLog:
     #: The solver's message when a solver failure ended the run (a fall or, when no
     #: physical cause was found, an error of the run: then ``fell`` is False).
     error: str | None = None
+    #: Why the run stopped before its end although it neither fell nor failed (an early
+    #: stop asked by the caller of ``run_scenario``, e.g. a sweep), else ``None``.
+    stopped_early: str | None = None
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
     time_per_tick_us: dict = field(default_factory=dict)

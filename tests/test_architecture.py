@@ -59,5 +59,14 @@ def test_the_method_modules_are_numpy_only():
 
 def test_the_loop_and_cli_know_no_simulator():
     """The closed loop and the CLI import no simulator library at module level."""
-    for name in ("loop.py", "cli.py", "results.py", "scenario.py"):
+    for name in (
+        "loop.py",
+        "cli.py",
+        "cli_run.py",
+        "cli_output.py",
+        "cli_signals.py",
+        "cli_check.py",
+        "results.py",
+        "scenario.py",
+    ):
         assert not _imports(PACKAGE / name) & {"mujoco", "pinocchio", "quadprog", "numba"}, name

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from rerun.chunk import RrdReader
 
-import biped_dcm.cli as cli
+import biped_dcm.cli_run as cli_run
 from biped_dcm.backends.lip import LipBackend
 from biped_dcm.cli import main
 
@@ -107,13 +107,13 @@ def test_signal_during_the_imports_is_held_then_handled(tmp_path, capsys, monkey
     """A signal that arrives while the run imports its modules waits until they are
     loaded (a half-imported module would break what follows), then stops the run the
     same way: exit 129, results JSON, a readable .rrd."""
-    release = cli._release_signals
+    release = cli_run.release_signals
 
     def release_after_a_signal(mask=None):
         os.kill(os.getpid(), signal.SIGHUP)  # held: the handler must not run here
         release(mask)
 
-    monkeypatch.setattr(cli, "_release_signals", release_after_a_signal)
+    monkeypatch.setattr(cli_run, "release_signals", release_after_a_signal)
     assert main(["run", str(FIG10), "--out", str(tmp_path), "--quiet"]) == 129
     result = _strict(tmp_path / "paper_fig10_push_tracking.json")
     assert result["interrupted"] is True and result["sim_time"] == 0.0
@@ -294,21 +294,21 @@ def test_check_reports_bad_and_crashed_scenarios_as_rows_and_runs_the_rest(
     root = ET.parse(junit).getroot()
     assert (root.get("tests"), root.get("errors"), root.get("failures")) == ("3", "1", "1")
 
-    real = cli.run_one
+    real = cli_run.run_one
 
     def crash_on_c(path, *a, **k):
         if path.endswith("c_fails.toml"):
             raise ZeroDivisionError("a bug")
         return real(path, *a, **k)
 
-    monkeypatch.setattr(cli, "run_one", crash_on_c)
+    monkeypatch.setattr(cli_run, "run_one", crash_on_c)
     (suite / "b_bad.toml").unlink()
     assert main(["check", str(suite), "--junit", str(junit), "--jobs", "1"]) == 3
     out = capsys.readouterr().out
     assert "CRASH" in out and "PASS" in out and "ZeroDivisionError: a bug" in out
     root = ET.parse(junit).getroot()
     assert (root.get("tests"), root.get("errors")) == ("2", "1")
-    monkeypatch.setattr(cli, "run_one", real)
+    monkeypatch.setattr(cli_run, "run_one", real)
     assert main(["check", str(suite), "--jobs", "1"]) == 1
 
 

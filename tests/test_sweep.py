@@ -70,7 +70,7 @@ def test_bisection_finds_the_grid_margin_of_a_threshold(monkeypatch, threshold):
     impulse at or below it and the next grid impulse (``None`` past the top), within
     ``runs_per_case`` runs, the same a linear scan of the grid finds."""
 
-    def fake(scenario, case, impulse):
+    def fake(scenario, case, impulse, early_stop=True):
         ok = impulse <= threshold
         return bisection_module.Outcome(impulse, ok, "x", "recovered" if ok else "f", None, None)
 
@@ -98,6 +98,45 @@ def test_bisection_on_the_point_mass_agrees_with_a_linear_scan():
     assert row["impulse_max"] == 2.0 * first_fail
     assert row["impulse_fail"] == 2.0 * (first_fail + 1)
     assert row["fail_reasons"] == ["dcm_diverged"]
+
+
+def test_an_early_stopped_run_judges_its_push_as_the_whole_run_does():
+    """On the point mass: a recovered run stops about one step time after the push with
+    the same ``recovered_at`` as the run to its end; a failed one is failed both ways."""
+    sc = _lip()
+    case = Case(0.0, 0.4375, 1.55, 0.1)
+    for impulse in (2.0, 6.0, 30.0):
+        early, full = survives(sc, case, impulse), survives(sc, case, impulse, False)
+        assert (early.survived, early.kind) == (full.survived, full.kind)
+        assert early.recovered_at == full.recovered_at
+        assert full.stopped_early is None
+        if early.survived:
+            assert full.sim_time == pytest.approx(6.001)
+            assert early.stopped_early.startswith("settled")
+            # the push ends at 1.65 s, then one step time (1 s) on the plan
+            assert early.recovered_at + 1.0 - 1e-9 <= early.sim_time < 4.0
+    assert not full.survived
+
+
+def test_the_early_stop_leaves_the_robots_margins_as_they_are(tmp_path):
+    """On the robot, bisecting with and without the early stop tries the same impulses
+    with the same outcomes (so the same margins), the early runs simulating less."""
+    sc = load_scenario(_short_robot_scenario(tmp_path))
+    settings = SweepSettings(max_impulse=16.0, resolution=2.0)
+    for case in make_cases(sc, SweepSettings(directions=2, phases=(0.5,))):
+        early = bisect_case(sc, settings, case)
+        full = bisect_case(sc, dataclasses.replace(settings, early_stop=False), case)
+        assert (early["impulse_max"], early["impulse_fail"]) == (
+            full["impulse_max"],
+            full["impulse_fail"],
+        )
+        outcomes = [
+            [(t["impulse"], t["survived"], t["kind"]) for t in r["trials"]] for r in (early, full)
+        ]
+        assert outcomes[0] == outcomes[1]
+        assert sum(t["sim_time"] for t in early["trials"]) < sum(
+            t["sim_time"] for t in full["trials"]
+        )
 
 
 def _rows(path: Path) -> list[dict]:

@@ -45,12 +45,12 @@ def test_a_solver_failure_without_a_physical_cause_is_an_error_not_a_fall():
     assert result["passed"] is False
     assert any("run failed at t=0.500 s" in f for f in result["failures"]), result["failures"]
     # The CLI's contract: a run-time failure (exit 3, a CRASH row in check), not bad input.
-    from biped_dcm.cli import _run_failed
     from biped_dcm.cli_check import _status
+    from biped_dcm.cli_run import run_failed
 
-    assert _run_failed(result) and _status(result) == "CRASH"
+    assert run_failed(result) and _status(result) == "CRASH"
     bad_file = {"scenario": "x", "path": "x.toml", "passed": False, "error": "x.toml: bad"}
-    assert not _run_failed(bad_file) and _status(bad_file) == "ERROR"
+    assert not run_failed(bad_file) and _status(bad_file) == "ERROR"
 
 
 def test_a_run_without_failure_has_no_error():

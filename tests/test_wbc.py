@@ -415,7 +415,7 @@ def test_stale_active_set_guess_still_gives_the_optimum(robot, sole_half):
     for stale in (-1, 1):
         wbc = WholeBodyController(robot, sole_half, lip_exact=False)
         wbc.solve(*args)
-        wbc._last.states[:] = stale  # the workspace of this contact state
+        wbc.guess_active_set(corner_state=stale)  # the workspace of this contact state
         sol = wbc.solve(*args)
         np.testing.assert_allclose(sol.dv, fresh.dv, atol=1e-9 * np.abs(fresh.dv).max())
         np.testing.assert_allclose(sol.forces, fresh.forces, atol=1e-7)
@@ -468,7 +468,7 @@ def test_gathered_frame_terms_are_pinocchios(robot, sole_half):
         q, v, q_ref, swing, cop = moving_state(robot, seed)
         for stance, task in ((("left",), swing), (BOTH, None)):
             wbc.solve(q, v, q_ref, ZERO, ZERO, stance, cop if task else wbc_stand_cop(robot), task)
-            ws = wbc._last
+            ws = wbc.last_qp()
             pin.computeAllTerms(model, data, q, v)
             sides = [*stance, swing.side] if task else list(stance)
             slots = [0, 2] if task else [0, 1]
@@ -615,7 +615,7 @@ def test_stale_torque_guess_gives_the_optimum(robot, sole_half, scene_limits):
     for stale in (0, 1):
         wbc = WholeBodyController(robot, sole_half, lip_exact=False, limits=limits)
         wbc.solve(*args)
-        wbc._last.tstates[:] = stale
+        wbc.guess_active_set(torque_state=stale)
         sol = wbc.solve(*args)
         np.testing.assert_allclose(sol.tau, fresh.tau, atol=1e-7)
         np.testing.assert_allclose(sol.forces, fresh.forces, atol=1e-7)

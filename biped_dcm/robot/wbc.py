@@ -60,6 +60,7 @@ from biped_dcm.robot import qp_kernels as kern
 from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.limits import JointLevelLimits, joint_level_limits
 from biped_dcm.robot.model import SIDES, RobotModel, load_mujoco
+from biped_dcm.scenario_spec import RobotSpec
 
 FORCE_SCALE = kern.FORCE_SCALE  # [N] unit of the force unknowns inside the QP
 _warm = False  # the kernels are loaded (qp_kernels.warm_up) once per process
@@ -71,8 +72,9 @@ class WbcGains:
     """Gains and weights of the whole-body QP.
 
     Attributes:
-        kp: joint-space stiffness of the posture task [1/s^2].
-        kd: joint-space damping of the posture task [1/s].
+        kp: joint-space stiffness of the posture task [1/s^2] (default: the scenario
+            key ``robot.kp``'s).
+        kd: joint-space damping of the posture task [1/s] (``robot.kd``'s).
         base_weight: weight of the 6 floating-base rows of the posture task.
         joint_weight: weight of the 12 joint rows.
         force_weight: regularisation of the corner forces [1/N^2].
@@ -86,8 +88,8 @@ class WbcGains:
             (``mu_p = friction_safety * JointLevelLimits.pyramid_friction``), in (0, 1].
     """
 
-    kp: float = 400.0
-    kd: float = 40.0
+    kp: float = RobotSpec.kp
+    kd: float = RobotSpec.kd
     base_weight: float = 1.0
     joint_weight: float = 1.0
     force_weight: float = 1e-5
@@ -145,6 +147,10 @@ class WbcQp:
         states: the corner states it was found on (k,) (qp_kernels: -1 unloaded, else
             the bit mask of the active pyramid rows).
         torque_states: the torque rows' states (12,) (0 free, 1 at d_hi, -1 at d_lo).
+        jacobians: (4, 6, nv) the LOCAL_WORLD_ALIGNED frame Jacobians it was built from
+            (stance soles in slots 0-1, the swing sole in slot 2, the base joint in 3;
+            unused slots as left by earlier solves).
+        accelerations: (3, 6) the soles' classical accelerations, in the same slots.
     """
 
     H: np.ndarray
@@ -158,6 +164,8 @@ class WbcQp:
     x: np.ndarray
     states: np.ndarray
     torque_states: np.ndarray
+    jacobians: np.ndarray
+    accelerations: np.ndarray
 
 
 class WholeBodyController:
@@ -393,7 +401,22 @@ class WholeBodyController:
         return WbcQp(
             H, g, ws.A.copy(), ws.b.copy(), -ws.C[:, 8 : 8 + n_pyr].T.copy(), ws.D.copy(),
             ws.d_lo.copy(), ws.d_hi.copy(), ws.x.copy(), ws.states.copy(), ws.tstates.copy(),
+            ws.jacobians.copy(), ws.accelerations.copy(),
         )  # fmt: skip
+
+    def guess_active_set(self, corner_state: int | None = None, torque_state: int | None = None):
+        """Overwrite the active-set guess that the next solve of the last solve's layout
+        starts from (a warm start; any guess gives the optimum, a good one sooner):
+        every corner to ``corner_state`` (-1 unloaded, else the bit mask of its active
+        pyramid rows) and every torque row to ``torque_state`` (0 free, 1 at its upper
+        bound, -1 at its lower). Raises RuntimeError before any solve."""
+        ws = self._last
+        if ws is None:
+            raise RuntimeError("no QP solved yet")
+        if corner_state is not None:
+            ws.states[:] = corner_state
+        if torque_state is not None:
+            ws.tstates[:] = torque_state
 
     def _fallback(self, ws: _Workspace, stance: tuple[str, ...]) -> None:
         """The assembled QP by quadprog, into ``ws.x``; then, on the active set it found,

@@ -38,6 +38,8 @@ class Outcome:
         recovered_at: the push's ``recovered_at`` [s] or ``None``.
         fall_time: time of the fall [s] or ``None``.
         metrics: the run's physical metrics (:data:`PHYSICAL`; the robot only).
+        sim_time: how long the run was simulated [s].
+        stopped_early: why the run ended before its end (its push decided), or ``None``.
     """
 
     impulse: float
@@ -47,6 +49,8 @@ class Outcome:
     recovered_at: float | None
     fall_time: float | None
     metrics: dict | None = None
+    sim_time: float | None = None
+    stopped_early: str | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -57,37 +61,43 @@ class Outcome:
             "recovered_at": self.recovered_at,
             "fall_time": self.fall_time,
             "metrics": self.metrics,
+            "sim_time": self.sim_time,
+            "stopped_early": self.stopped_early,
         }
 
 
-def survives(scenario: Scenario, case: Case, impulse: float) -> Outcome:
+def survives(scenario: Scenario, case: Case, impulse: float, early_stop: bool = True) -> Outcome:
     """Run the scenario once with the case's push of ``impulse`` [N s] and judge it with
-    the scenario's recovery criterion (``[recovery]``)."""
+    the scenario's recovery criterion (``[recovery]``); ``early_stop``: end the run once
+    the push is decided (:class:`~biped_dcm.sweep.early_stop.PushDecided`)."""
     from biped_dcm.loop import n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder
     from biped_dcm.results import summarize
+    from biped_dcm.sweep.early_stop import PushDecided
 
     sc = pushed(scenario, case, impulse)
-    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
+    stop = PushDecided(sc) if early_stop else None
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), stop_when=stop)
     result = summarize(log)
     metrics = {k: result["metrics"][k] for k in PHYSICAL if k in result["metrics"]} or None
+    run = {"metrics": metrics, "sim_time": result["sim_time"], "stopped_early": log.stopped_early}
     if log.fell:
         reason = f"fell at {log.fall_time:.3f} s ({log.fall_cause}): {log.fall_reason}"
         t_fall = float(log.fall_time)
-        return Outcome(impulse, False, reason, str(log.fall_cause), None, t_fall, metrics)
+        return Outcome(impulse, False, reason, str(log.fall_cause), None, t_fall, **run)
     if log.error:
         # A solver failure with no physical cause found ends the run without a fall.
         t_end = log.ticks * log.dt
         reason = f"solver failure at {t_end:.3f} s: {log.error}"
-        return Outcome(impulse, False, reason, "solver", None, None, metrics)
+        return Outcome(impulse, False, reason, "solver", None, None, **run)
     (p,) = result["pushes"]
     if p["recovered_at"] is None:
         why = str(p["recovery_violation"])
         m = re.search(r"recovery\.(\w+)", why)
         kind = f"not recovered: {m.group(1)}" if m else "not recovered"
-        return Outcome(impulse, False, f"not recovered: {why}", kind, None, None, metrics)
+        return Outcome(impulse, False, f"not recovered: {why}", kind, None, None, **run)
     recovered_at = float(p["recovered_at"])
-    return Outcome(impulse, True, "recovered", "recovered", recovered_at, None, metrics)
+    return Outcome(impulse, True, "recovered", "recovered", recovered_at, None, **run)
 
 
 def bisect_case(scenario: Scenario, settings: SweepSettings, case: Case) -> dict:
@@ -99,7 +109,7 @@ def bisect_case(scenario: Scenario, settings: SweepSettings, case: Case) -> dict
     trials: list[Outcome] = []
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        out = survives(scenario, case, round(mid * res, 9))
+        out = survives(scenario, case, round(mid * res, 9), settings.early_stop)
         trials.append(out)
         if out.survived:
             lo = mid

@@ -29,6 +29,9 @@ class SweepSettings:
         max_impulse: largest impulse tried [N s].
         resolution: impulse grid of the bisection [N s]; impulses tried are multiples
             of it up to ``max_impulse``.
+        early_stop: end each run once its push is decided
+            (:class:`~biped_dcm.sweep.early_stop.PushDecided`); the margins are the
+            same as with every run run to its end.
     """
 
     directions: int = 8
@@ -37,6 +40,7 @@ class SweepSettings:
     duration: float = 0.1
     max_impulse: float = 20.0
     resolution: float = 0.25
+    early_stop: bool = True
 
     def __post_init__(self) -> None:
         if self.directions < 1:

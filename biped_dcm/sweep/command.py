@@ -57,6 +57,11 @@ def add_parser(sub) -> None:
     s.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     s.add_argument("--resume", action="store_true", help="skip the cases in OUT/NAME-sweep.jsonl")
     s.add_argument("--no-rrd", action="store_true", help="write no map recording")
+    s.add_argument(
+        "--no-early-stop",
+        action="store_true",
+        help="run every run to its end (default: stop once its push is decided)",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bar, no table")
 
 
@@ -79,6 +84,7 @@ def settings_from(args) -> SweepSettings:
         duration=args.duration,
         max_impulse=args.max_impulse,
         resolution=args.resolution,
+        early_stop=not args.no_early_stop,
     )
 
 
@@ -147,7 +153,7 @@ def cmd_sweep(args) -> int:
     resolved = scenario.resolved()
     resolved.pop("pushes")
     header = {"scenario": resolved, "settings": settings.as_dict()}
-    from biped_dcm.cli import check_output_path
+    from biped_dcm.cli_output import check_output_path
 
     json_dest = args.json or str(out / f"{scenario.name}-sweep.json")
     rrd = None if args.no_rrd else out / f"{scenario.name}-sweep.rrd"
