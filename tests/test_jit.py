@@ -103,12 +103,26 @@ def test_the_key_covers_every_module_that_imports_numba():
     assert users and users <= set(jit.KERNEL_SOURCES), users - set(jit.KERNEL_SOURCES)
 
 
+def test_the_key_covers_what_kernels_import_from_outside_robot():
+    """A kernel module's module-level imports from the rest of the package (constants its
+    compiled code reads) are SHARED_SOURCES, hashed into the key as well."""
+    outside = set()
+    for name in jit.KERNEL_SOURCES:
+        for node in ast.parse((PACKAGE / "robot" / name).read_text()).body:
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("biped_dcm."):
+                if not node.module.startswith("biped_dcm.robot"):
+                    outside.add(node.module.removeprefix("biped_dcm.").replace(".", "/") + ".py")
+    assert "support.py" in outside  # the QP's clamp shares the polygon's tolerances
+    assert outside <= set(jit.SHARED_SOURCES), outside - set(jit.SHARED_SOURCES)
+
+
 def test_source_key_changes_with_any_source(tmp_path):
     """source_key changes when any one file changes, and only then."""
     paths = []
-    for name in jit.KERNEL_SOURCES:
-        shutil.copy(PACKAGE / "robot" / name, tmp_path / name)
-        paths.append(tmp_path / name)
+    sources = [PACKAGE / "robot" / n for n in jit.KERNEL_SOURCES]
+    for source in sources + [PACKAGE / n for n in jit.SHARED_SOURCES]:
+        shutil.copy(source, tmp_path / source.name)
+        paths.append(tmp_path / source.name)
     paths = tuple(paths)
     key = jit.source_key(paths)
     assert key == jit.source_key() == jit.kernel_cache_dir().name.removeprefix("kernels-")
@@ -151,6 +165,8 @@ def test_cache_directory_without_a_writable_package(tmp_path, monkeypatch):
     here.mkdir()
     for name in jit.KERNEL_SOURCES:
         shutil.copy(PACKAGE / "robot" / name, here / name)
+    for name in jit.SHARED_SOURCES:
+        shutil.copy(PACKAGE / name, tmp_path / name)
     (here / "__pycache__").write_text("")  # not a directory: nothing can be created in it
     monkeypatch.setattr(jit, "_HERE", here)
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)

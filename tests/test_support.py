@@ -361,13 +361,3 @@ def test_the_fast_clamp_equals_the_polygon_clamp():
             ref = poly.clamp(p, margin)
             np.testing.assert_array_equal(zmp, ref.zmp)
             assert sat == ref.saturated
-
-
-def test_the_joint_levels_clamp_uses_the_polygons_tolerances():
-    """The compiled clamp of the QP kernels keeps SupportPolygon's tolerances."""
-    from biped_dcm import support
-    from biped_dcm.robot import qp_clamp
-
-    assert qp_clamp._INSIDE_TOL == support.INSIDE_TOL
-    assert qp_clamp._MIN_AREA == support.MIN_AREA
-    assert qp_clamp._REL_AREA == support.REL_AREA

@@ -56,6 +56,9 @@ KERNEL_SOURCES = (
     "qp_kernels.py",
     "estimator_kernels.py",
 )
+#: Modules of the package outside ``robot/`` whose constants kernels read (hashed too):
+#: the support polygon's tolerances, which the QP's clamp shares.
+SHARED_SOURCES = ("support.py",)
 #: The modules whose kernels the loop calls (:func:`kernels_cached` looks for them).
 KERNEL_MODULES = ("ik_kernels", "qp_kernels", "estimator_kernels")
 _PREFIX = "kernels-"
@@ -63,9 +66,13 @@ _PREFIX = "kernels-"
 
 def source_key(paths: tuple[Path, ...] | None = None) -> str:
     """A 16-hex-digit hash of the kernel sources (file names and contents), default
-    :data:`KERNEL_SOURCES`: it changes whenever any of them does."""
+    :data:`KERNEL_SOURCES` and :data:`SHARED_SOURCES`: it changes whenever any of them
+    does."""
+    if paths is None:
+        paths = tuple(_HERE / n for n in KERNEL_SOURCES)
+        paths += tuple(_HERE.parent / n for n in SHARED_SOURCES)
     h = hashlib.sha256()
-    for path in paths if paths is not None else tuple(_HERE / n for n in KERNEL_SOURCES):
+    for path in paths:
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 

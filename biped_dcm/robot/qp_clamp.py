@@ -1,7 +1,7 @@
 """The commanded CoP clamped into the stance corners' convex hull, inside the compiled QP
 assembly (:mod:`biped_dcm.robot.qp_assembly`): :func:`clamp_to_hull` is
 ``SupportPolygon(pts).clamp(p, margin).zmp`` of :mod:`biped_dcm.support`, with its
-tolerances (tests/test_qp_kernels.py compares the two).
+tolerances (read from there; tests/test_qp_kernels.py compares the two clamps).
 """
 
 from __future__ import annotations
@@ -11,18 +11,28 @@ import math
 import numpy as np
 
 from biped_dcm.robot.jit import njit
+from biped_dcm.support import INSIDE_TOL, MIN_AREA, REL_AREA
 
 __all__ = ["clamp_to_hull"]
-
-# SupportPolygon's tolerances (biped_dcm.support), for the same clamp.
-_INSIDE_TOL = 1e-12  # [m]
-_MIN_AREA = 1e-14  # [m^2]
-_REL_AREA = 1e-9
 
 
 @njit
 def _cross(o_x, o_y, a_x, a_y, b_x, b_y) -> float:
     return (a_x - o_x) * (b_y - o_y) - (a_y - o_y) * (b_x - o_x)
+
+
+@njit
+def _chain_add(pts: np.ndarray, hull: np.ndarray, m: int, i: int, floor: int) -> int:
+    """Append point ``i`` to the chain ``hull[:m]`` of Andrew's monotone chain, first
+    dropping the chain's last points that do not make a left turn with it (keeping at
+    least ``floor`` of them); the new chain length."""
+    while m >= floor:
+        o, a = hull[m - 2], hull[m - 1]
+        if _cross(pts[o, 0], pts[o, 1], pts[a, 0], pts[a, 1], pts[i, 0], pts[i, 1]) > 0.0:
+            break
+        m -= 1
+    hull[m] = i
+    return m + 1
 
 
 @njit
@@ -53,24 +63,10 @@ def clamp_to_hull(pts: np.ndarray, px: float, py: float, margin: float):
     hull = np.empty(2 * n + 1, np.int64)
     m = 0
     for ii in range(n):
-        i = order[ii]
-        while m >= 2:
-            o, a = hull[m - 2], hull[m - 1]
-            if _cross(pts[o, 0], pts[o, 1], pts[a, 0], pts[a, 1], pts[i, 0], pts[i, 1]) > 0.0:
-                break
-            m -= 1
-        hull[m] = i
-        m += 1
+        m = _chain_add(pts, hull, m, order[ii], 2)
     lower = m + 1
     for ii in range(n - 2, -1, -1):
-        i = order[ii]
-        while m >= lower:
-            o, a = hull[m - 2], hull[m - 1]
-            if _cross(pts[o, 0], pts[o, 1], pts[a, 0], pts[a, 1], pts[i, 0], pts[i, 1]) > 0.0:
-                break
-            m -= 1
-        hull[m] = i
-        m += 1
+        m = _chain_add(pts, hull, m, order[ii], lower)
     m -= 1  # the last vertex repeats the first
     if m < 3:
         return False, px, py
@@ -85,7 +81,7 @@ def clamp_to_hull(pts: np.ndarray, px: float, py: float, margin: float):
         area += vx[i] * vy[j] - vx[j] * vy[i]
     area *= 0.5
     extent = max(vx.max() - vx.min(), vy.max() - vy.min())
-    if area <= _REL_AREA * extent * extent:
+    if area <= REL_AREA * extent * extent:
         return False, px, py
     nx = np.empty(m)
     ny = np.empty(m)
@@ -97,7 +93,7 @@ def clamp_to_hull(pts: np.ndarray, px: float, py: float, margin: float):
         length = math.hypot(ex, ey)
         nx[i], ny[i] = ey / length, -ex / length  # outward unit normal
         off[i] = nx[i] * vx[i] + ny[i] * vy[i]
-        if nx[i] * px + ny[i] * py > off[i] - margin + _INSIDE_TOL:
+        if nx[i] * px + ny[i] * py > off[i] - margin + INSIDE_TOL:
             inside = False
     # The shrunk hull, clipped edge by edge (Sutherland-Hodgman), needed both for the
     # "margin swallows the hull" test and for the nearest point.
@@ -143,7 +139,7 @@ def clamp_to_hull(pts: np.ndarray, px: float, py: float, margin: float):
     for i in range(ms):
         j = (i + 1) % ms
         shrunk_area += sx[i] * sy[j] - sx[j] * sy[i]
-    if ms < 3 or 0.5 * shrunk_area <= _MIN_AREA:
+    if ms < 3 or 0.5 * shrunk_area <= MIN_AREA:
         cx = cy = 0.0
         for i in range(m):
             j = (i + 1) % m
