@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import subprocess
@@ -79,8 +78,8 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
     """In a fresh process: the wall time [s] outside the tick loop of one run of ``path``,
     as ``{"outside": wall}``, or (``phases``) by phase (:data:`STARTUP_PHASES`), each
     ``(wall, cpu)`` [s], ``cpu`` this process's CPU time (less disturbed by other
-    processes on a shared machine; NaN for the last phase, which contains the tick
-    loop's CPU time)."""
+    processes on a shared machine; ``None`` for the last phase, whose CPU time the tick
+    loop's would swamp: it is not measured)."""
     import biped_dcm.loop as loop
     from biped_dcm.scenario import load_scenario
 
@@ -117,7 +116,7 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
     times["backend"] = backend = lap()
     # The run builds a backend of its own: the rest of its time outside the tick loop.
     log = loop.run_scenario(scenario, _recorder(scenario, record, rrd))
-    times["rest"] = (max(lap()[0] - log.wall_time - backend[0], 0.0), math.nan)
+    times["rest"] = (max(lap()[0] - log.wall_time - backend[0], 0.0), None)
     return times
 
 
@@ -232,10 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {'':38s}{'wall [s]':>9s}{'CPU [s]':>9s}")
     print(f"  {'one run':38s}{statistics.median(c['outside'] for c in cold):9.2f}")
     for k, label in STARTUP_PHASES.items():
-        print(
-            f"  {label:38s}{statistics.median(b[k][0] for b in broken):9.2f}"
-            f"{statistics.median(b[k][1] for b in broken):9.2f}"
-        )
+        cpus = [b[k][1] for b in broken if b[k][1] is not None]
+        cpu = f"{statistics.median(cpus):9.2f}" if cpus else f"{'-':>9s}"
+        print(f"  {label:38s}{statistics.median(b[k][0] for b in broken):9.2f}{cpu}")
     total = statistics.median(sum(b[k][0] for k in STARTUP_PHASES) for b in broken)
     print(f"  {'sum of the phases':38s}{total:9.2f}")
     print()
