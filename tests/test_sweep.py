@@ -121,8 +121,8 @@ def test_an_early_stopped_run_judges_its_push_as_the_whole_run_does():
 def test_the_early_stop_leaves_the_robots_margins_as_they_are(tmp_path):
     """On the robot, bisecting with and without the early stop tries the same impulses
     with the same outcomes (so the same margins), the early runs simulating less. (On
-    the full 8-direction x 3-phase map of push_forward_tracking, 155 runs, all 24 margins
-    were the same with 44 % less simulated time.)"""
+    the full 8-direction x 3-phase maps of both controllers, 306 runs, all 48 margins
+    were the same with 29-44 % less simulated time.)"""
     sc = load_scenario(_short_robot_scenario(tmp_path))
     settings = SweepSettings(max_impulse=16.0, resolution=2.0)
     for case in make_cases(sc, SweepSettings(directions=2, phases=(0.5,))):
