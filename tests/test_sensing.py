@@ -27,6 +27,7 @@ from biped_dcm.sensing.estimator import (
     COP_MIN_LOAD,
     GroundTruthEstimator,
     KinematicInertialEstimator,
+    debounce_ticks,
 )
 from biped_dcm.sensing.offline import replay
 from biped_dcm.sensing.replay import record_run
@@ -256,7 +257,8 @@ def test_contact_detection_against_mujocos_contacts(rec, default_replay):
     t = rec.t
     for k in range(2):
         fz, touching = rec.foot_fz[:, k], rec.sole_contact[:, k]
-        w_on, w_off = CONTACT_DEBOUNCE_ON + 2, CONTACT_DEBOUNCE_OFF + 2
+        w_on = debounce_ticks(CONTACT_DEBOUNCE_ON, rec.dt) + 2
+        w_off = debounce_ticks(CONTACT_DEBOUNCE_OFF, rec.dt) + 2
         on = np.array([i >= w_on and fz[i - w_on : i + 1].min() > 60.0
                        for i in range(len(t))])  # fmt: skip
         off = np.array([i >= w_off and not touching[i - w_off : i + 1].any()

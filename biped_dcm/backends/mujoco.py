@@ -195,7 +195,8 @@ class MujocoBackend:
     def _shift_weight(self) -> None:
         """The weight shift (``robot.weight_shift`` seconds, simulated, before t = 0 and
         not part of the run's timeline): the DCM from between the feet to the plan's DCM
-        at t = 0, under the same joint level, both feet in stance."""
+        at t = 0, under the same joint level, both feet in stance. The estimator is updated
+        once a tick, as in the run: the first tick's estimate also gives the shift's start."""
         est = self.estimator.update(0.0, self.sensors)
         shift = WeightShift(
             est.dcm,
@@ -206,7 +207,8 @@ class MujocoBackend:
             self.phase.polygon_of(DOUBLE_SUPPORT.stance),
         )
         for i in range(shift.ticks):
-            est = self.estimator.update(0.0, self.sensors)
+            if i > 0:
+                est = self.estimator.update(0.0, self.sensors)
             self._tick(shift.zmp(i, est.dcm), None, est, DOUBLE_SUPPORT, judged=False)
 
     # ------------------------------------------------------------------ Backend API

@@ -51,6 +51,7 @@ ESTIMATOR_STATE = record(
     ("gravity", F64),
     ("mass", F64),
     ("cop_min_load", F64),
+    ("anchor_ratio", F64),
     ("sole_offset", F64, (2, 3)),
     ("foot_com", F64, (2, 3)),
     ("floor_z", F64),
@@ -158,7 +159,7 @@ def estimate(state, y, idx, rot_l, pos_l, rot_r, pos_r, vlin_l, vang_l, vlin_r, 
     # Anchor.
     a = s.anchor
     o = 1 - a
-    if s.contact[o] != 0 and (s.fz[o] > s.fz[a] or s.contact[a] == 0):
+    if s.contact[o] != 0 and (s.fz[o] > s.anchor_ratio * s.fz[a] or s.contact[a] == 0):
         for i in range(3):
             lever_a = R[i, 0] * s.sole_b[a, 0] + R[i, 1] * s.sole_b[a, 1] + R[i, 2] * s.sole_b[a, 2]
             lever_o = R[i, 0] * s.sole_b[o, 0] + R[i, 1] * s.sole_b[o, 1] + R[i, 2] * s.sole_b[o, 2]

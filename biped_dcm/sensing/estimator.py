@@ -11,12 +11,13 @@ robot standing still at the start, then ``update(t, data)`` every tick, which re
 
   1. *Loads and contacts*: each ankle force/torque reading, minus the foot's own weight,
      gives the ground reaction on that foot (vertical load, CoP on the sole). A foot is in
-     contact once its load stays above ``CONTACT_ON`` for ``CONTACT_DEBOUNCE_ON`` ticks and
-     leaves contact once it stays below ``CONTACT_OFF`` for ``CONTACT_DEBOUNCE_OFF`` ticks
-     (hysteresis and debouncing).
-  2. *Anchor*: the loaded sole is the anchor; when another foot in contact carries more
-     load, the anchor passes to it and its pose is frozen where the estimate puts it
-     at that moment, level and on the floor height (flat floor).
+     contact once its load stays above ``CONTACT_ON`` for ``CONTACT_DEBOUNCE_ON`` seconds
+     and leaves contact once it stays below ``CONTACT_OFF`` for ``CONTACT_DEBOUNCE_OFF``
+     seconds (hysteresis and debouncing, in whole ticks).
+  2. *Anchor*: the loaded sole is the anchor; when the other foot is in contact and
+     carries ``ANCHOR_LOAD_RATIO`` times the anchor's load (or the anchor left contact),
+     the anchor passes to it and its pose is frozen where the estimate puts it at that
+     moment, level and on the floor height (flat floor).
   3. *Orientation*: the gyroscope (bias-corrected) is integrated; a Mahony-type
      complementary filter pulls the estimate towards the orientation the anchor leg's
      encoders give (the sole flat on the floor, with the anchor's frozen yaw) with gain
@@ -26,7 +27,7 @@ robot standing still at the start, then ``update(t, data)`` every tick, which re
   4. *Base position*: anchor sole minus the base-to-sole kinematics rotated by the
      estimated orientation. *Base velocity*: the kinematic velocity of the same chain
      (the anchor at rest) fused with the integrated accelerometer,
-     ``v <- a (v + (R f - g) dt) + (1 - a) v_kin``, ``a = VELOCITY_FUSION``.
+     ``v <- a (v + (R f - g) dt) + (1 - a) v_kin``, ``a = exp(-dt / VELOCITY_FUSION_TAU)``.
   5. *COM and COM velocity* through Pinocchio from the estimated base and the encoders;
      DCM ``xi = c + c' / omega`` (horizontal).
   6. *Latency*: with ``predict = True`` the COM and its velocity are carried forward
@@ -57,11 +58,33 @@ from biped_dcm.robot.model import SIDES, RobotModel, StateConverter
 from biped_dcm.sensing.sensors import SensorLayout, SensorModel
 from biped_dcm.sensing.settings import SensingSpec
 
-#: Contact detection on the vertical load of a foot [N] and debouncing [ticks].
+#: Contact detection on the vertical load of a foot [N] (hysteresis: on above
+#: ``CONTACT_ON``, off below ``CONTACT_OFF``). The robot weighs ~260 N: 40 N is a sixth of
+#: it, well above the F/T noise (0.5 N) and the few newtons a swinging foot's own inertia
+#: reads, and still early in a landing's load ramp; 15 N leaves a margin over the same
+#: inertia for the lift-off.
 CONTACT_ON = 40.0
 CONTACT_OFF = 15.0
-CONTACT_DEBOUNCE_ON = 10
-CONTACT_DEBOUNCE_OFF = 3
+#: Debouncing [s]: a foot enters contact once its load has stayed above ``CONTACT_ON`` for
+#: ``CONTACT_DEBOUNCE_ON`` and leaves it once its load has stayed below ``CONTACT_OFF`` for
+#: ``CONTACT_DEBOUNCE_OFF``, rounded to whole ticks of the estimator's ``dt`` (10 and 3
+#: ticks at 1 ms). A landing foot bounces: in the section-4 walk its first touches carry
+#: over 40 N for 1-3 ms and then leave the floor again, for some 30 ms (MuJoCo's sole
+#: contact forces, the same at a 1 ms and a 0.5 ms tick); 10 ms rejects those spikes and
+#: costs the landing 10 ms. 3 ms rejects a single noisy sample below 15 N and still
+#: ends a lifting foot's contact within 3 ms of its load falling away.
+CONTACT_DEBOUNCE_ON = 0.010
+CONTACT_DEBOUNCE_OFF = 0.003
+#: The anchor passes to the other foot in contact once it carries this many times the
+#: anchor's vertical load. Each handover freezes that instant's kinematic error (encoder
+#: noise and rounding times the legs' lever, ~0.1-0.3 mm) into the new anchor, so the
+#: error of the base position is a random walk over the handovers. Handing over at the
+#: first tick the other load is larger made the anchor pass back and forth hundreds of
+#: times in the double supports of a walk (the two loads cross each other in their
+#: noise and the robot's sway: ~300 handovers in the section-4 walk closed on the
+#: estimate, 2-6 mm of drift); with the ratio 2 (two thirds of the weight) it passes
+#: once a step.
+ANCHOR_LOAD_RATIO = 2.0
 #: A foot's F/T counts in the CoP and the ground force above this vertical load [N] (a
 #: swinging foot's own inertia reads a few newtons).
 COP_MIN_LOAD = 10.0
@@ -71,9 +94,25 @@ KP_KINEMATIC = 10.0
 KI_KINEMATIC = 2.0
 KP_ACCEL = 1.0
 KI_ACCEL = 0.05
-#: Base velocity fusion weight of the inertial prediction per tick (time constant
-#: dt / (1 - a), 50 ms at 1 kHz).
-VELOCITY_FUSION = 0.98
+#: Time constant [s] of the base velocity fusion: a first-order complementary filter that
+#: follows the integrated accelerometer above ~1 / (2 pi tau) = 3 Hz and the leg
+#: kinematics below it; its weight per tick is ``exp(-dt / tau)`` (0.980 at 1 ms, 0.990
+#: at 0.5 ms). The kinematic velocity carries the joint-velocity noise times the leg's
+#: lever (~0.02 rad/s x 0.6 m, ~1 cm/s a sample), the integrated accelerometer the
+#: accelerometer's noise and, over tau, the tilt error's share of gravity
+#: (1 mrad x 9.8 m/s^2 x 50 ms, 0.5 mm/s): 50 ms filters the first down to a few mm/s
+#: and keeps the drift of the second far below it (the replay tests measure it).
+VELOCITY_FUSION_TAU = 0.05
+
+
+def debounce_ticks(duration: float, dt: float) -> int:
+    """A debounce ``duration`` [s] in whole ticks of ``dt`` [s] (at least one)."""
+    return max(1, int(round(duration / dt)))
+
+
+def fusion_weight(tau: float, dt: float) -> float:
+    """The velocity fusion's weight of the inertial prediction per tick of ``dt`` [s]."""
+    return math.exp(-dt / tau)
 
 
 @dataclass
@@ -228,6 +267,12 @@ class KinematicInertialEstimator:
         self.layout = SensorLayout(model)
         self.sensors = SensorModel(self.layout, spec, dt)
         self.latency = self.sensors.delay * dt if predict else 0.0
+        #: Contact debouncing in ticks (on, off) and the velocity fusion weight per tick.
+        self._debounce = (
+            debounce_ticks(CONTACT_DEBOUNCE_ON, dt),
+            debounce_ticks(CONTACT_DEBOUNCE_OFF, dt),
+        )
+        self._fusion = fusion_weight(VELOCITY_FUSION_TAU, dt)
         pm = robot.pin_model
         self._pm = pm
         self._pd = pm.createData()
@@ -270,10 +315,11 @@ class KinematicInertialEstimator:
         settings = {
             "dt": self.dt, "omega": self.omega, "latency": self.latency,
             "kp_kin": KP_KINEMATIC, "ki_kin": KI_KINEMATIC, "kp_acc": KP_ACCEL,
-            "ki_acc": KI_ACCEL, "fusion": VELOCITY_FUSION, "contact_on": CONTACT_ON,
-            "contact_off": CONTACT_OFF, "debounce_on": CONTACT_DEBOUNCE_ON,
-            "debounce_off": CONTACT_DEBOUNCE_OFF, "foot_mass": self._foot_mass,
+            "ki_acc": KI_ACCEL, "fusion": self._fusion, "contact_on": CONTACT_ON,
+            "contact_off": CONTACT_OFF, "debounce_on": self._debounce[0],
+            "debounce_off": self._debounce[1], "foot_mass": self._foot_mass,
             "gravity": GRAVITY, "mass": self._mass, "cop_min_load": COP_MIN_LOAD,
+            "anchor_ratio": ANCHOR_LOAD_RATIO,
         }  # fmt: skip
         for name, value in settings.items():
             getattr(st, name)[...] = value
@@ -424,7 +470,7 @@ class KinematicInertialEstimator:
         # Anchor: the loaded sole in contact.
         a = self.anchor
         b = 1 - a
-        if (self.contact[b] and fz[b] > fz[a]) or (self.contact[b] and not self.contact[a]):
+        if self.contact[b] and (fz[b] > ANCHOR_LOAD_RATIO * fz[a] or not self.contact[a]):
             base_p = self.anchor_pos - rot @ sole_b[a]
             pose = rot @ rot_f[b]
             self.anchor_rot = _level(pose)
@@ -461,7 +507,8 @@ class KinematicInertialEstimator:
         v_sole_b = rot_f[a] @ vj.linear + np.cross(rot_f[a] @ vj.angular, off)
         v_kin = -(np.cross(omega_w, lever) + rot @ v_sole_b)
         acc = rot @ accel - self._g
-        self.vel = VELOCITY_FUSION * (self.vel + acc * dt) + (1.0 - VELOCITY_FUSION) * v_kin
+        w = self._fusion
+        self.vel = w * (self.vel + acc * dt) + (1.0 - w) * v_kin
 
         # CoP: each loaded sole's, on its plane, weighted by the vertical loads.
         num = np.zeros(2)
@@ -510,9 +557,9 @@ class KinematicInertialEstimator:
         for k in range(2):
             if self.contact[k]:
                 self._count[k] = self._count[k] + 1 if fz[k] < CONTACT_OFF else 0
-                if self._count[k] >= CONTACT_DEBOUNCE_OFF:
+                if self._count[k] >= self._debounce[1]:
                     self.contact[k], self._count[k] = False, 0
             else:
                 self._count[k] = self._count[k] + 1 if fz[k] > CONTACT_ON else 0
-                if self._count[k] >= CONTACT_DEBOUNCE_ON:
+                if self._count[k] >= self._debounce[0]:
                     self.contact[k], self._count[k] = True, 0

@@ -51,16 +51,16 @@ class SensingSpec:
       IMU's own filter delay; a whole number of ticks.
 
     Attributes:
-        estimator: ``"ground_truth"`` (the default for now: MuJoCo's state; the sensor
-            figures are then unused) or ``"kinematic_inertial"`` (from the sensors; see
-            scenarios/README.md for why it is not the default yet).
+        estimator: ``"kinematic_inertial"`` (the default: from the sensors) or
+            ``"ground_truth"`` (MuJoCo's state, for comparison; the sensor figures are
+            then unused).
         seed: seed of the sensor noise and bias draws.
         latency: age of every reading when the controller gets it [s].
         noise_scale: multiplies every noise, bias and resolution figure (0 = exact
             readings, still estimated).
     """
 
-    estimator: str = "ground_truth"
+    estimator: str = "kinematic_inertial"
     seed: int = 0
     latency: float = 0.002
     noise_scale: float = 1.0
