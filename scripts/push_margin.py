@@ -10,11 +10,15 @@ A push is survived when the run does not fall and the push counts as recovered
 stance sole sliding over 10 mm, no loaded sole tilting over 0.1 rad, no swinging foot
 taking over 1 N s from the ground; see ``[recovery]`` in scenarios/README.md). Beside
 the robot's it prints the point mass's (LIP backend) margins under the same
-controllers, ZMP clamp and push. Runs in parallel over the cores.
+controllers, ZMP clamp and push. The robot runs once per state estimator of
+``--estimators`` (``[sensing] estimator``: the default ``kinematic_inertial``, closed on
+the robot's own noisy, delayed sensors, and ``ground_truth``, MuJoCo's true state), each
+a column of its own (``mujoco`` and ``mujoco/ground_truth``). Runs in parallel over the
+cores.
 
     python scripts/push_margin.py [--jobs N] [--tolerance 0.25] [--max-impulse 20]
         [--controllers end_of_step tracking] [--directions forward ...]
-        [--backends mujoco lip]
+        [--backends mujoco lip] [--estimators kinematic_inertial ground_truth]
 
 Every figure printed comes from a simulation run; nothing is extrapolated.
 """
@@ -34,6 +38,8 @@ BASE = ROOT / "scenarios" / "push_forward_tracking.toml"
 DIRECTIONS = {"forward": 0.0, "backward": 180.0, "left": 90.0, "right": 270.0}
 CONTROLLERS = ("end_of_step", "tracking")
 BACKENDS = ("mujoco", "lip")
+#: The robot's estimators ([sensing] estimator); the first is the scenarios' default.
+ESTIMATORS = ("kinematic_inertial", "ground_truth")
 START = 1.55  # [s]
 DURATION = 0.1  # [s]
 
@@ -51,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
     ap.add_argument("--directions", nargs="+", choices=list(DIRECTIONS), default=list(DIRECTIONS))
     ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    ap.add_argument(
+        "--estimators", nargs="+", choices=ESTIMATORS, default=list(ESTIMATORS),
+        help="the robot's state estimators ([sensing] estimator), one column each",
+    )  # fmt: skip
     args = ap.parse_args(argv)
 
     from biped_dcm.scenario import load_scenario
@@ -64,12 +74,21 @@ def main(argv: list[str] | None = None) -> int:
         resolution=args.tolerance,
     )
     base = load_scenario(BASE)
+    # Columns: the robot once per estimator, the point mass.
+    columns = {}
+    for b in args.backends:
+        for e in args.estimators if b == "mujoco" else (None,):
+            columns[b if e in (None, ESTIMATORS[0]) else f"{b}/{e}"] = (b, e)
     keys, calls = [], []
     for k in args.controllers:
         for d in args.directions:
-            for b in args.backends:
+            for col, (b, e) in columns.items():
                 sc = dataclasses.replace(base.with_controller(k), backend=b)
-                keys.append((k, d, b))
+                if e is not None:
+                    sc = dataclasses.replace(
+                        sc, sensing=dataclasses.replace(sc.sensing, estimator=e)
+                    )
+                keys.append((k, d, col))
                 calls.append((sc, settings, Case(DIRECTIONS[d], 0.4375, START, DURATION)))
     t0 = time.perf_counter()
     stack = "mujoco" if "mujoco" in args.backends else "lip"
@@ -79,13 +98,13 @@ def main(argv: list[str] | None = None) -> int:
         f"0.1 s push at t = {START} s, single support of step 2; survived = no fall and "
         f"recovered; impulses in N s\n"
         f"{'controller':<12} {'direction':<9} "
-        + " ".join(f"{b + ' survived':>16} {'not at':>7}" for b in args.backends)
+        + " ".join(f"{b + ' survived':>16} {'not at':>7}" for b in columns)
         + "  why the smallest push not survived was not"
     )
     for k in args.controllers:
         for d in args.directions:
             cells, whys = [], []
-            for b in args.backends:
+            for b in columns:
                 row = results[(k, d, b)]
                 hi = row["impulse_fail"]
                 cells.append(
@@ -94,19 +113,21 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 whys.append(f"{b}: {row['reason_fail'] or 'survived every push tried'}")
             print(f"{k:<12} {d:<9} " + " ".join(cells) + "  " + "; ".join(whys), flush=True)
-    if "mujoco" in args.backends:
+    robot = [c for c, (b, _) in columns.items() if b == "mujoco"]
+    if robot:
         print(
             "\nrobot, whole run at the largest push survived: stance slip max [mm], "
             "loaded-sole tilt max [rad], swing contact impulse [N s]"
         )
-        for k in args.controllers:
-            for d in args.directions:
-                m = results[(k, d, "mujoco")]["metrics_max"]
-                if m:
-                    print(
-                        f"{k:<12} {d:<9} {1000 * m['stance_slip_max']:>6.1f} "
-                        f"{m['foot_tilt_max']:>6.3f} {m['swing_contact_impulse']:>6.2f}"
-                    )
+        for c in robot:
+            for k in args.controllers:
+                for d in args.directions:
+                    m = results[(k, d, c)]["metrics_max"]
+                    if m:
+                        print(
+                            f"{c:<20} {k:<12} {d:<9} {1000 * m['stance_slip_max']:>6.1f} "
+                            f"{m['foot_tilt_max']:>6.3f} {m['swing_contact_impulse']:>6.2f}"
+                        )
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return 0
 
