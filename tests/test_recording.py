@@ -344,3 +344,96 @@ def test_interrupted_run_leaves_a_readable_partial_recording(tmp_path, monkeypat
     assert seconds(dcm[-1]) == pytest.approx(stop_at * 0.001)
     assert len(timed(rows["/world/dcm/measured"])) == (ticks + 9) // 10
     assert static_value(rows["/world/footprints"], "Boxes3D:centers")
+
+
+# ---------------------------------------------------------------------- the estimate
+
+SHORT_WALK = """\
+name = "short_walk"
+backend = "mujoco"
+[model]
+com_height = 0.57
+[plan]
+footsteps = [[0.0, 0.0], [0.1, -0.3], [0.2, 0.0]]
+step_time = 0.5
+double_support = 0.1
+[controller]
+kind = "tracking"
+[sim]
+settle = 0.1
+[robot]
+weight_shift = 0.2
+"""
+ESTIMATE_PLOTS = ("dcm_x", "dcm_y", "com_x", "com_y", "error", "tilt", "contact")
+SENSOR_PLOTS = ("gyro", "accel", "ankle_force", "ankle_torque", "encoders")
+
+
+@pytest.fixture(scope="module")
+def short_walk(tmp_path_factory):
+    """A short robot walk run through the CLI on the default (kinematic-inertial)
+    estimator: its recording's rows and its results."""
+    out = tmp_path_factory.mktemp("short_walk")
+    path = out / "short_walk.toml"
+    path.write_text(SHORT_WALK, encoding="utf-8")
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    result = json.loads((out / "short_walk.json").read_text())
+    return read_rrd(out / "short_walk.rrd"), result
+
+
+def _scalars(rows: list[dict]) -> np.ndarray:
+    return np.array([r["Scalars:scalars"] for r in timed(rows)], dtype=float)
+
+
+def test_estimate_and_sensor_channels_are_recorded_every_tick(short_walk):
+    """The estimate against the truth and the raw sensor readings: one row a tick."""
+    rows, result = short_walk
+    ticks = round(result["sim_time"] / 0.001)
+    assert result["sensing"]["estimator"] == "kinematic_inertial"
+    for name in ESTIMATE_PLOTS:
+        assert len(timed(rows[f"/plots/estimate/{name}"])) == ticks, name
+    for name in SENSOR_PLOTS:
+        assert len(timed(rows[f"/plots/sensors/{name}"])) == ticks, name
+
+
+def test_recorded_estimation_error_is_the_runs_estimate_metrics(short_walk):
+    """The recorded error is |estimated - true| of the recorded DCMs, and over the run it
+    gives the results' estimate_dcm_error_rms, _max and estimate_tilt_error_max (computed
+    apart, in the backend's observe step); the estimate differs from the truth."""
+    rows, result = short_walk
+    m = result["metrics"]
+    dx, dy = _scalars(rows["/plots/estimate/dcm_x"]), _scalars(rows["/plots/estimate/dcm_y"])
+    err = _scalars(rows["/plots/estimate/error"])
+    e = np.hypot(dx[:, 1] - dx[:, 0], dy[:, 1] - dy[:, 0])
+    np.testing.assert_allclose(err[:, 0], e, atol=1e-12)
+    assert np.sqrt(np.mean(e**2)) == pytest.approx(m["estimate_dcm_error_rms"], rel=1e-9)
+    assert e.max() == pytest.approx(m["estimate_dcm_error_max"], rel=1e-9)
+    assert e.max() > 0.0
+    tilt = _scalars(rows["/plots/estimate/tilt"])
+    assert tilt[:, 2].max() == pytest.approx(m["estimate_tilt_error_max"], rel=1e-6)
+
+
+def test_recorded_contacts_sensed_against_mujocos(short_walk):
+    """Per foot the sensed contact and MuJoCo's (0/1 left, 2/3 right; MuJoCo's at 0.9 of
+    the height): both feet lift off and land (both states occur), and the sensed state is
+    MuJoCo's on most ticks (the debouncing delays it by a few ticks at each switch)."""
+    rows, _ = short_walk
+    c = _scalars(rows["/plots/estimate/contact"])
+    for k in range(2):
+        sensed = c[:, 2 * k] - 2.0 * k
+        mj = np.round((c[:, 2 * k + 1] - 2.0 * k) / 0.9, 9)
+        assert set(np.unique(sensed)) == {0.0, 1.0}, k
+        np.testing.assert_allclose(np.unique(mj), [0.0, 1.0])
+        assert (sensed == mj).mean() > 0.9, (k, (sensed == mj).mean())
+
+
+def test_recorded_encoders_are_the_sensor_models_rounded_readings(short_walk):
+    """The encoder readings recorded are the sensor model's: multiples of the encoder
+    resolution, within a few of its quanta of MuJoCo's joint angles (noise, rounding
+    and the 2 ms latency), and not equal to them."""
+    rows, result = short_walk
+    quantum = result["sensing"]["encoder_resolution"] * result["sensing"]["noise_scale"]
+    enc = _scalars(rows["/plots/sensors/encoders"])
+    true = _scalars(rows["/plots/joints/angle"])
+    np.testing.assert_allclose(enc / quantum, np.round(enc / quantum), atol=1e-6)
+    diff = np.abs(enc - true)
+    assert diff.max() < 0.02 and diff.mean() > 1e-5, (diff.max(), diff.mean())

@@ -44,6 +44,7 @@ from biped_dcm.backends.mujoco_estimate import (
     Sensors,
     make_estimator,
 )
+from biped_dcm.backends.mujoco_estimate_view import EstimateView
 from biped_dcm.backends.mujoco_joint_level import JointLevel, TorqueQP
 from biped_dcm.backends.mujoco_judge import (
     LOW_BODY_HEIGHT,
@@ -326,6 +327,7 @@ class MujocoBackend:
         self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
         self._ch_fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
         self._ch_com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
+        self._estimate_view = EstimateView(recorder, self.model, self.data, self.pelvis, self.omega)
 
     def record(self, recorder, tick: int) -> None:
         d = self.data
@@ -335,6 +337,10 @@ class MujocoBackend:
         self._ch_tau[tick] = d.ctrl
         self._ch_fz[tick] = self.sensors.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
+        est = self.estimator
+        self._estimate_view.record(
+            tick, self.estimate, est.contact, est.reading, self.sensors.contacts.foot_fz
+        )
 
     def run_metrics(self) -> dict:
         return {

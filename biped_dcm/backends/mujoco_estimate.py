@@ -7,10 +7,10 @@ read then, :meth:`Sensors.read_loads`).
 
 An estimator turns them (and whatever else it is given) into an :class:`Estimate`: the
 one state everything downstream of it uses (the ZMP controller, the support phase, the
-targets, the IK, the joint level). Its only implementation today is
-:class:`GroundTruthEstimator`, which reads the base, joints and COM from MuJoCo's state,
-i.e. an estimator with perfect information; an estimator from the sensors alone
-implements the same two methods (:meth:`update`, :meth:`sole_pose`).
+targets, the IK, the joint level). Two implement it (``[sensing] estimator``):
+:class:`SensedEstimator`, the default, from the robot's own sensors through the sensor
+model (:mod:`biped_dcm.sensing`), and :class:`GroundTruthEstimator`, which reads the base,
+joints and COM from MuJoCo's state, i.e. an estimator with perfect information.
 """
 
 from __future__ import annotations
@@ -66,7 +66,16 @@ class Estimate(Measurement):
 
 
 class Estimator(Protocol):
-    """Turns the sensor readings into the state the controllers use."""
+    """Turns the sensor readings into the state the controllers use.
+
+    Attributes (for the recording, valid until the next :meth:`update`):
+        reading: the sensor frame (``sensordata`` layout) the last update read.
+        contact: the feet in contact as the estimator senses them (:data:`SIDES`
+            order), or ``None`` when it takes MuJoCo's contacts.
+    """
+
+    reading: np.ndarray
+    contact: tuple[bool, bool] | None
 
     def update(self, t: float, sensors: Sensors) -> Estimate:
         """The state at time ``t`` [s] (positions after ``mj_step1``)."""
@@ -98,6 +107,12 @@ class GroundTruthEstimator:
         self.sole_site = sole_site
         self.pelvis = model.body("pelvis").id
         self._to_pin = StateConverter(robot)
+        self.contact = None
+
+    @property
+    def reading(self) -> np.ndarray:
+        """MuJoCo's exact sensor readings."""
+        return self.data.sensordata
 
     def update(self, t: float, sensors: Sensors) -> Estimate:
         m, d = self.model, self.data
@@ -140,13 +155,20 @@ class SensedEstimator:
 
         self.data = data
         self.filter = KinematicInertialEstimator(robot, model, spec, dt, omega)
+        self.contact: tuple[bool, bool] | None = (True, True)
 
     def reset(self, data: mujoco.MjData) -> None:
         """Start from the robot's true pose where it was placed, at rest."""
         self.filter.reset(data)
 
+    @property
+    def reading(self) -> np.ndarray:
+        """The sensor frame the last update read (noisy, biased, rounded, late)."""
+        return self.filter.reading
+
     def update(self, t: float, sensors: Sensors) -> Estimate:
         e = self.filter.update(t, self.data)
+        self.contact = e.contact
         return Estimate(
             t=t, com=e.com, com_vel=e.com_vel, dcm=e.dcm, cop=e.cop, q=e.q, v=e.v,
             foot_fz=e.foot_fz,

@@ -73,8 +73,10 @@ def standard_blueprint(
     """The layout a run opens in.
 
     Args:
-        extra_3d: the MuJoCo layout: a 3D view that follows the robot, the joint,
-            contact and COM plots beside the DCM/ZMP ones; else (point mass) a top view.
+        extra_3d: the MuJoCo layout: a 3D view that follows the robot, beside the DCM/ZMP
+            plots tabs of the state estimate against the truth (open), of the joint,
+            contact and COM plots, and of the sensor readings; else (point mass) a top
+            view.
         footprints: ``(n, 2)`` [m] points the top view frames (e.g. the footprint
             corners); without them a :class:`Recorder` fills them in from
             :meth:`Recorder.log_static_footprints`.
@@ -124,13 +126,34 @@ def standard_blueprint(
         )
         left = rrb.Vertical(robot, rrb.Tabs(top, *log), row_shares=[3, 2])
         mid = rrb.Vertical(*walking, push_and_error)
-        right = rrb.Vertical(
+        joints = rrb.Vertical(
             ts("Joint angles [rad] (hue: joint; pale: right leg)", "plots/joints/angle"),
             ts("Joint torques [N m] (colours as angles)", "plots/joints/torque", legend=False),
             ts("Contact force fz [N]", "plots/contact", "RightTop"),
             ts("COM [m]", "plots/com", "RightTop"),
             row_shares=[3, 3, 2, 2],
+            name="Joints",
         )
+        # The state estimate against MuJoCo's truth (the tab the recording opens on).
+        estimate = rrb.Vertical(
+            ts("Estimation error [m]: |DCM|, |COM|", "plots/estimate/error", "RightTop"),
+            ts("DCM x [m]: true vs estimated", "plots/estimate/dcm_x"),
+            ts("DCM y [m]: true vs estimated", "plots/estimate/dcm_y"),
+            ts("COM x [m]: true vs estimated", "plots/estimate/com_x"),
+            ts("COM y [m]: true vs estimated", "plots/estimate/com_y"),
+            ts("Pelvis tilt [rad]: true, estimated, error", "plots/estimate/tilt", "RightTop"),
+            ts("Contact: sensed vs MuJoCo (left 0-1, right 2-3)", "plots/estimate/contact"),
+            name="Estimate",
+        )
+        sensors = rrb.Vertical(
+            ts("Gyroscope [rad/s]", "plots/sensors/gyro"),
+            ts("Accelerometer [m/s^2]", "plots/sensors/accel"),
+            ts("Ankle force [N]", "plots/sensors/ankle_force"),
+            ts("Ankle torque [N m]", "plots/sensors/ankle_torque"),
+            ts("Encoders [rad]", "plots/sensors/encoders", legend=False),
+            name="Sensors",
+        )
+        right = rrb.Tabs(estimate, joints, sensors, active_tab=0)
         root = rrb.Horizontal(left, mid, right, column_shares=[4, 3, 3])
     bp = StandardBlueprint(
         root,

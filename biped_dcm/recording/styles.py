@@ -25,6 +25,9 @@ COLORS: dict[str, RGBA] = {
     "floor": (90, 95, 105, 255),
     "left": (40, 130, 240, 255),
     "right": (240, 90, 40, 255),
+    "truth": (160, 160, 165, 255),
+    "left_pale": (150, 195, 250, 255),
+    "right_pale": (250, 180, 150, 255),
 }
 
 #: Default styles of the loop's (and the MuJoCo backend's) time series, by channel entity,
@@ -49,6 +52,24 @@ PLOT_STYLES: dict[str, dict] = {
     },
     "plots/push": {"colors": [COLORS["push"], COLORS["push_y"]]},
     "plots/dcm_error": {"colors": [COLORS["measured"]]},
+    # The state estimate against MuJoCo's truth: the truth thick and grey, the estimate
+    # thin on top of it; MuJoCo's contacts pale beside the sensed ones.
+    **{
+        f"plots/estimate/{name}": {
+            "colors": [COLORS["truth"], COLORS["measured"]],
+            "widths": [4.0, 1.5],
+        }
+        for name in ("dcm_x", "dcm_y", "com_x", "com_y")
+    },
+    "plots/estimate/error": {"colors": [COLORS["measured"], COLORS["com"]]},
+    "plots/estimate/tilt": {
+        "colors": [COLORS["truth"], COLORS["measured"], COLORS["push"]],
+        "widths": [4.0, 1.5, 1.5],
+    },
+    "plots/estimate/contact": {
+        "colors": [COLORS["left"], COLORS["left_pale"], COLORS["right"], COLORS["right_pale"]],
+        "widths": [1.5, 4.0, 1.5, 4.0],
+    },
 }
 
 _AXIS_COLORS: dict[str, RGBA] = {

@@ -304,6 +304,7 @@ class KinematicInertialEstimator:
         self._count = [0, 0]
         self.compiled = compiled
         self.last: StateEstimate | None = None
+        self.reading: np.ndarray | None = None
         self._fk_data = pm.createData()
         self._setup_kernel()
 
@@ -394,7 +395,10 @@ class KinematicInertialEstimator:
         self._sync_kernel_state()
 
     def update(self, t: float, data: mujoco.MjData) -> StateEstimate:
-        est = self.update_from_sensors(t, self.sensors.sample(data.sensordata))
+        """The estimate at ``t`` from ``data.sensordata`` through the sensor model; the
+        frame read stays in :attr:`reading` until the next update."""
+        self.reading = self.sensors.sample(data.sensordata)
+        est = self.update_from_sensors(t, self.reading)
         self.last = est
         return est
 
