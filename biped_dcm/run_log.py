@@ -24,7 +24,7 @@ COLUMNS = {
 }
 N_COLUMNS = 19
 #: Stages of a tick, in :attr:`RunLog.time_per_tick_us`.
-STAGES = ("measure", "controller", "ik", "wbc", "mujoco", "recording", "other")
+STAGES = ("measure", "estimate", "controller", "ik", "wbc", "mujoco", "recording", "other")
 
 
 @dataclass
@@ -33,8 +33,10 @@ class RunLog:
 
     ``time_per_tick_us`` holds the mean wall time of each stage of a tick [us]
     (:data:`STAGES`; ``ik``, ``wbc`` and ``mujoco`` are the backend's split of its
-    ``advance``, when it reports one, else all of it is ``mujoco``; ``other`` is the rest
-    of the tick: loop bookkeeping, fall check, timers).
+    ``advance``, when it reports one, else all of it is ``mujoco``; ``estimate`` is the
+    state estimator's share of ``observe`` when the backend reports it (0 otherwise) and
+    ``measure`` the rest of it; ``other`` is the rest of the tick: loop bookkeeping, fall
+    check, timers).
     """
 
     scenario: Scenario
@@ -74,7 +76,8 @@ def stage_times(log: RunLog, clocks: tuple) -> None:
     n = max(log.ticks, 1)
     t_measure, t_control, t_advance, t_record = clocks
     split = log.extra.get("time_per_tick_us")  # the backend's split of advance [us]
-    us = {"measure": t_measure, "controller": t_control}
+    estimate = split.get("estimate", 0.0) * 1e-6 * n if split else 0.0
+    us = {"measure": t_measure - estimate, "estimate": estimate, "controller": t_control}
     if split:
         for key in ("ik", "wbc", "mujoco"):
             us[key] = split.get(key, 0.0) * 1e-6 * n

@@ -44,7 +44,8 @@ _T_START = time.perf_counter()  # the start-up child's imports are timed from he
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios/walk_section4_tracking.toml"
 STAGE_LABELS = {
-    "measure": "measure (state, DCM, contact phase)",
+    "measure": "measure (support phase, judging)",
+    "estimate": "state estimator (sensors -> DCM)",
     "controller": "controller (plan, eq. 17, clamp)",
     "wbc": "ZMP realisation (WBC QP)",
     "ik": "IK (eq. 39)",

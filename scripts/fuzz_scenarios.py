@@ -157,7 +157,13 @@ KNOWN = {
     "robot": ["stance_width", "swing_clearance", "weight_shift", "kp", "kd", "multibody_offset"],
     "expect": ["outcome", "dcm_error_max", "dcm_error_final", "recovery_time_max"],
     "push": ["start", "duration", "force", "body", "point"],
-}
+    "sensing": [
+        "estimator", "seed", "latency", "noise_scale", "gyro_noise", "gyro_bias", "accel_noise",
+        "orientation_noise", "encoder_resolution", "encoder_noise", "joint_velocity_noise",
+        "force_noise", "torque_noise",
+    ],
+    "recovery": ["dcm_error", "sole_slip", "sole_tilt", "swing_impulse"],
+}  # fmt: skip
 
 
 #: Values at the documented bounds (scenarios/README.md), to check the bounds are safe:
@@ -188,6 +194,22 @@ EDGES = {
     ("push", "duration"): [1e-300, 1e-9, 1000.0],
     ("push", "force"): [[1e4, -1e4], [-1e4, 0.0], [0.0, 0.0]],
     ("push", "point"): [[10.0, -10.0, 10.0]],
+    ("sensing", "estimator"): ["ground_truth", "kinematic_inertial"],
+    ("sensing", "seed"): [0, 2**63 - 1],
+    ("sensing", "latency"): [0.0, 0.1, 0.005],
+    ("sensing", "noise_scale"): [0.0, 100.0, 3.0],
+    ("sensing", "gyro_noise"): [0.0, 10.0],
+    ("sensing", "gyro_bias"): [0.0, 10.0],
+    ("sensing", "accel_noise"): [0.0, 100.0],
+    ("sensing", "encoder_resolution"): [0.0, 1.0],
+    ("sensing", "encoder_noise"): [0.0, 1.0],
+    ("sensing", "joint_velocity_noise"): [100.0],
+    ("sensing", "force_noise"): [0.0, 1000.0],
+    ("sensing", "torque_noise"): [100.0],
+    ("recovery", "dcm_error"): [1e-300, 1e300],
+    ("recovery", "sole_slip"): [1e-300, 1e300],
+    ("recovery", "sole_tilt"): [1e-300, 1e300],
+    ("recovery", "swing_impulse"): [1e-300, 1e300],
 }
 
 

@@ -37,6 +37,8 @@ RELATED = [
     {"push", "sim.settle", "plan.step_time", "plan.footsteps"},
     {"controller.zmp_margin", "model.sole_length", "model.sole_width"},
     {"robot", "backend"},
+    {"sensing", "backend"},
+    {"sensing.latency", "sim.dt"},
 ]
 
 

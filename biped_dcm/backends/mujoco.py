@@ -216,7 +216,9 @@ class MujocoBackend:
     def observe(self) -> Measurement:
         """Sense, estimate and update the support phase for the current time (the one
         step of a tick that changes the backend before the controller runs)."""
+        c0 = time.perf_counter()
         est = self.estimator.update(self.t, self.sensors)
+        self.metrics.time_estimate(time.perf_counter() - c0)
         landed = len(self.phase.touchdowns)
         self.phase.update(self.t, est, self.estimator)
         self.estimate = est

@@ -20,10 +20,12 @@ class RunMetrics:
       [m] and its most iterations in one tick;
     - ``touchdown_error_max``: the largest horizontal distance of a landing from its
       planned footprint [m] (from the support phase's touch-downs);
-    - ``time_per_tick_us``: the mean wall time of the backend's stages.
+    - ``time_per_tick_us``: the mean wall time of the backend's stages (the state
+      estimator's update in ``observe``; the IK, the joint level and MuJoCo's step in
+      ``advance``).
     """
 
-    STAGES = ("ik", "wbc", "mujoco")
+    STAGES = ("estimate", "ik", "wbc", "mujoco")
 
     def __init__(self) -> None:
         self._sq_err = 0.0
@@ -48,6 +50,10 @@ class RunMetrics:
             ex, ey = c[0] - float(zmp[0]), c[1] - float(zmp[1])
             self._sq_lip += ex * ex + ey * ey
             self._ticks += 1
+
+    def time_estimate(self, seconds: float) -> None:
+        """Add one tick's estimator update time [s]."""
+        self.timing["estimate"] += seconds
 
     def time(self, ik: float, wbc: float, mujoco: float) -> None:
         """Add one tick's stage times [s]."""

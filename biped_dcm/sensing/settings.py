@@ -83,17 +83,19 @@ class SensingSpec:
         return self.noise_scale * float(getattr(self, name))
 
 
-#: Per-sensor figures of :class:`SensingSpec`: key -> (unit, meaning).
+#: Per-sensor figures of :class:`SensingSpec`: key -> (unit, meaning, largest value
+#: accepted). The bounds are far beyond any sensor (and ``noise_scale`` multiplies them
+#: by up to 100 more); they keep the readings finite.
 SENSOR_FIGURES = {
-    "gyro_noise": ("rad/s", "gyroscope white noise, per axis"),
-    "gyro_bias": ("rad/s", "standard deviation of the gyroscope's constant bias, per axis"),
-    "accel_noise": ("m/s^2", "accelerometer white noise, per axis"),
-    "orientation_noise": ("rad", "IMU orientation (imu_quat) noise, per axis"),
-    "encoder_resolution": ("rad", "joint encoder quantum (readings rounded to it)"),
-    "encoder_noise": ("rad", "joint encoder white noise before rounding"),
-    "joint_velocity_noise": ("rad/s", "joint velocity white noise"),
-    "force_noise": ("N", "ankle force sensor white noise, per axis"),
-    "torque_noise": ("N m", "ankle torque sensor white noise, per axis"),
+    "gyro_noise": ("rad/s", "gyroscope white noise, per axis", 10.0),
+    "gyro_bias": ("rad/s", "standard deviation of the gyroscope's constant bias, per axis", 10.0),
+    "accel_noise": ("m/s^2", "accelerometer white noise, per axis", 100.0),
+    "orientation_noise": ("rad", "IMU orientation (imu_quat) noise, per axis", 1.0),
+    "encoder_resolution": ("rad", "joint encoder quantum (readings rounded to it)", 1.0),
+    "encoder_noise": ("rad", "joint encoder white noise before rounding", 1.0),
+    "joint_velocity_noise": ("rad/s", "joint velocity white noise", 100.0),
+    "force_noise": ("N", "ankle force sensor white noise, per axis", 1000.0),
+    "torque_noise": ("N m", "ankle torque sensor white noise, per axis", 100.0),
 }
 
 
@@ -122,7 +124,10 @@ def parse_sensing(reader, backend: str, dt: float) -> SensingSpec:
             "latency", f"must be a whole number of ticks of sim.dt = {dt:g} s, got {latency:g}"
         )
     noise_scale = reader.number("noise_scale", d.noise_scale, low=0.0, high=100.0)
-    figures = {name: reader.number(name, getattr(d, name), low=0.0) for name in SENSOR_FIGURES}
+    figures = {
+        name: reader.number(name, getattr(d, name), low=0.0, high=high)
+        for name, (_, _, high) in SENSOR_FIGURES.items()
+    }
     reader.done()
     if backend != "mujoco" and given:
         raise ScenarioError(
