@@ -25,9 +25,11 @@ from biped_dcm.sensing.estimator import (
     CONTACT_DEBOUNCE_OFF,
     CONTACT_DEBOUNCE_ON,
     COP_MIN_LOAD,
+    VELOCITY_FUSION_TAU,
     GroundTruthEstimator,
     KinematicInertialEstimator,
     debounce_ticks,
+    fusion_weight,
 )
 from biped_dcm.sensing.offline import replay
 from biped_dcm.sensing.replay import record_run
@@ -308,6 +310,56 @@ def test_compiled_estimator_is_its_numpy_reference(rec, mj):
             np.testing.assert_allclose(getattr(ea, name), getattr(eb, name), atol=1e-9)
         np.testing.assert_allclose(ea.foot_fz, eb.foot_fz, atol=1e-8)
         assert ea.contact == eb.contact and ea.anchor == eb.anchor, i
+
+
+def test_estimator_constants_follow_the_tick():
+    """The debouncing is the same time at any tick (10 / 3 ticks at 1 ms, 20 / 6 at 0.5
+    ms), and two velocity-fusion steps at 0.5 ms weigh the inertial prediction as one at
+    1 ms (the same time constant)."""
+    assert [debounce_ticks(CONTACT_DEBOUNCE_ON, dt) for dt in (1e-3, 5e-4)] == [10, 20]
+    assert [debounce_ticks(CONTACT_DEBOUNCE_OFF, dt) for dt in (1e-3, 5e-4)] == [3, 6]
+    one, half = fusion_weight(VELOCITY_FUSION_TAU, 1e-3), fusion_weight(VELOCITY_FUSION_TAU, 5e-4)
+    assert half**2 == pytest.approx(one, rel=1e-12)
+    assert 0.97 < one < 0.99
+
+
+def test_the_anchor_passes_once_a_step(rec, default_replay):
+    """The anchor changes feet only when the other foot carries twice its load: on the
+    recorded walk (weight shift, two steps, standing) once per shift of the weight, not
+    each time the two sensed loads cross in double support (they do, many times)."""
+    sides = np.array(default_replay.anchor)
+    handovers = int((sides[1:] != sides[:-1]).sum())
+    fz = default_replay.foot_fz
+    crossings = int(np.sum(np.diff(np.sign(fz[:, 0] - fz[:, 1])) != 0))
+    assert 2 <= handovers <= 5, handovers
+    assert crossings > 5 * handovers, (handovers, crossings)
+
+
+def test_the_loop_updates_the_estimator_once_a_tick_from_the_weight_shift_on():
+    """Closed on the kinematic-inertial estimator, the estimate the robot's tick used at
+    every tick (the weight shift's included) is, bit for bit, the estimator replayed
+    offline on the sensor readings of those ticks, one update each: the weight shift
+    does not update it an extra time at its start."""
+    from biped_dcm.loop import build_plan, n_ticks_for, run_scenario
+    from biped_dcm.recording import NullRecorder
+    from biped_dcm.sensing.replay import RecordingBackend
+
+    class Spy(RecordingBackend):
+        def __init__(self, *args) -> None:
+            self.used: list[np.ndarray] = []
+            super().__init__(*args)
+
+        def _tick(self, zmp, push, est, support, judged) -> None:
+            self.used.append(est.dcm.copy())
+            super()._tick(zmp, push, est, support, judged)
+
+    sc = walk_scenario()
+    assert sc.sensing.estimator == "kinematic_inertial"
+    backend = Spy(sc, build_plan(sc))
+    run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
+    r = backend.recording(False)
+    assert (r.t < 0).sum() == round(1.0 / sc.sim.dt)  # the weight shift: 0.5 s + 0.5 s settle
+    np.testing.assert_array_equal(np.array(backend.used), replay(r, sc.sensing).dcm)
 
 
 def test_same_seed_same_estimate_other_seed_other_estimate(rec, default_replay):

@@ -1,10 +1,12 @@
-"""The robot walks as well at a 0.5 ms tick as at 1 ms: nothing in the joint level is tuned
-to one tick length.
+"""The robot walks as well at a 0.5 ms tick as at 1 ms: nothing in the joint level or the
+state estimator is tuned to one tick length.
 
 walk_section4_tracking and its 0.5 ms twin (scenarios/walk_section4_tracking_halfms.toml,
-identical but for ``[sim] dt``) run closed loop; the backend hands its tick and its
-running model's limits to the whole-body controller, and the robot metrics at 0.5 ms are
-no worse than at 1 ms by more than a quarter plus 0.5 mm.
+identical but for ``[sim] dt``) run closed loop on the default (kinematic-inertial)
+estimator; the backend hands its tick and its running model's limits to the whole-body
+controller, the estimator's debouncing and velocity fusion are in seconds, and the robot
+metrics at 0.5 ms (the estimate's error against the truth among them) are no worse than
+at 1 ms by more than a quarter plus 0.5 mm.
 """
 
 from __future__ import annotations
@@ -21,7 +23,10 @@ from biped_dcm.robot.limits import joint_level_limits
 from biped_dcm.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-METRICS = ("dcm_error_rms", "zmp_cop_rms", "touchdown_error_max")
+METRICS = (
+    "dcm_error_rms", "zmp_cop_rms", "touchdown_error_max", "estimate_dcm_error_rms",
+    "estimate_com_error_rms",
+)  # fmt: skip
 
 
 def run(path: Path) -> tuple[dict, object]:
@@ -66,6 +71,7 @@ def test_half_ms_walks_as_well_as_1_ms(runs):
     """Neither run falls, and the 0.5 ms DCM error, ZMP-CoP error and touch-down error are
     at most 1.25 x the 1 ms ones + 0.5 mm."""
     one, half = runs[1e-3][0], runs[5e-4][0]
+    assert one["sensing"]["estimator"] == half["sensing"]["estimator"] == "kinematic_inertial"
     assert not one["fell"] and not half["fell"]
     for key in METRICS:
         a, b = one["metrics"][key], half["metrics"][key]

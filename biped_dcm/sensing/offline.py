@@ -29,6 +29,7 @@ class Replay:
     contact: np.ndarray
     cop: np.ndarray
     foot_fz: np.ndarray
+    anchor: list
     sensors: np.ndarray
     estimator: KinematicInertialEstimator
 
@@ -64,6 +65,7 @@ def replay(rec: Recording, spec: SensingSpec, predict: bool = True) -> Replay:
     tilt = np.zeros(n)
     base = np.zeros(n)
     sensors = np.zeros_like(rec.sensordata)
+    anchor = []
     for i in range(n):
         y = est.sensors.sample(rec.sensordata[i])
         sensors[i] = y
@@ -71,11 +73,12 @@ def replay(rec: Recording, spec: SensingSpec, predict: bool = True) -> Replay:
         out["dcm"][i], out["com"][i], out["com_vel"][i] = e.dcm, e.com, e.com_vel
         out["cop"][i], out["foot_fz"][i] = e.cop, e.foot_fz
         contact[i] = e.contact
+        anchor.append(e.anchor)
         qt = rec.qpos[i]
         tilt[i] = tilt_between(e.q[3:7], np.array((qt[4], qt[5], qt[6], qt[3])))
         base[i] = np.linalg.norm(e.q[0:3] - qt[0:3])
     dcm_true = rec.com[:, :2] + rec.com_vel[:, :2] / rec.omega
     return Replay(
         t=rec.t, dcm_true=dcm_true, com_true=rec.com, tilt_error=tilt, base_error=base,
-        contact=contact, sensors=sensors, estimator=est, **out,
+        contact=contact, anchor=anchor, sensors=sensors, estimator=est, **out,
     )  # fmt: skip
