@@ -32,6 +32,7 @@ EXPECT_THRESHOLDS = {
     "foot_tilt_max": "largest tilt of a loaded sole from level [rad], at most",
     "swing_contact_impulse": "largest ground impulse on a foot in one swing [N s], at most",
     "torque_limit_ratio_max": "largest |joint torque asked| / motor limit, at most",
+    "estimate_dcm_error_rms": "RMS of the estimated minus the true DCM [m], at most",
 }
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -464,3 +465,19 @@ def test_estimate_errors_are_zero_for_the_truth_and_measure_offsets():
     assert m["estimate_dcm_error_rms"] == pytest.approx(0.005 / math.sqrt(2))
     assert m["estimate_com_error_rms"] == pytest.approx(0.01 / math.sqrt(2))
     assert m["estimate_tilt_error_max"] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("kind", ["tracking", "end_of_step"])
+def test_heavy_sensing_walks_differ_from_the_section4_walks_only_in_their_sensing(kind):
+    """The heavy-sensing scenarios (they must walk: ``biped-dcm check`` runs them) are the
+    section-4 walks with noise_scale = 3 and 5 ms latency on the default estimator."""
+    from biped_dcm.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    base = load_scenario(root / f"walk_section4_{kind}.toml")
+    heavy = load_scenario(root / f"walk_section4_{kind}_heavy_sensing.toml")
+    assert heavy.sensing == replace(base.sensing, noise_scale=3.0, latency=0.005)
+    assert heavy.sensing.estimator == "kinematic_inertial"
+    assert heavy.expect.outcome == "recover"
+    for field in ("backend", "model", "plan", "controller", "robot", "pushes", "sim"):
+        assert getattr(heavy, field) == getattr(base, field), field
