@@ -4,9 +4,9 @@
     python scripts/results_table.py out/check
 
 Prints one Markdown row per robot scenario: outcome, the DCM error against the plan, the
-ZMP-CoP error, the largest touch-down error, and the physical foot metrics a recovery
-is judged on (largest stance slip, loaded-sole tilt, swing-foot ground impulse, largest
-|torque| / limit). Every figure is read from the JSON; nothing is computed here but units.
+state estimate's DCM error against the truth, the ZMP-CoP error, the largest touch-down
+error, and the physical foot metrics a recovery is judged on (largest stance slip,
+loaded-sole tilt, swing-foot ground impulse, largest |torque| / limit). Every figure is read from the JSON; nothing is computed here but units.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from pathlib import Path
 
 COLUMNS = (
     ("DCM err RMS", "dcm_error_rms", 1e3, "mm"),
+    ("estimate err RMS", "estimate_dcm_error_rms", 1e3, "mm"),
     ("ZMP-CoP RMS", "zmp_cop_rms", 1e3, "mm"),
     ("touch-down max", "touchdown_error_max", 1e3, "mm"),
     ("stance slip max", "stance_slip_max", 1e3, "mm"),

@@ -9,7 +9,8 @@ its default:
 * ``[sensing] noise_scale`` over multiples of ``--noise-resolution`` from 0 to
   ``--max-noise``.
 
-A run *walks* when it neither falls nor ends in a run error. The script prints, per
+A run *walks* when it neither falls nor ends in a run error (nor fails in its set-up,
+the weight shift before t = 0). The script prints, per
 controller and setting, the largest value that walked, the smallest that did not, why
 (the fall reason), and the true DCM error against the plan (RMS) of the largest that
 walked; then every run it made. The bisection assumes walking is monotone in the
@@ -42,6 +43,7 @@ SETTINGS = ("latency", "noise_scale")
 def walk(scenario, setting: str, value: float) -> tuple[bool, str, float | None]:
     """Run ``scenario`` with ``[sensing] setting = value``: (walked, why not, true DCM
     error RMS [m])."""
+    from biped_dcm.errors import BipedDCMError
     from biped_dcm.loop import n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder
     from biped_dcm.results import summarize
@@ -50,7 +52,10 @@ def walk(scenario, setting: str, value: float) -> tuple[bool, str, float | None]
         scenario.sensing, estimator="kinematic_inertial", **{setting: value}
     )
     sc = dataclasses.replace(scenario, sensing=sensing, pushes=())
-    s = summarize(run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt)))
+    try:
+        s = summarize(run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt)))
+    except BipedDCMError as exc:  # the set-up (the weight shift before t = 0) failed
+        return False, f"set-up failed: {exc}", None
     ok = not s["fell"] and not s["error"]
     why = "" if ok else (s["fall_reason"] or s["error"] or "")
     return ok, why, s["metrics"].get("dcm_error_rms")
