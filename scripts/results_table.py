@@ -6,7 +6,8 @@
 Prints one Markdown row per robot scenario: outcome, the DCM error against the plan, the
 state estimate's DCM error against the truth, the ZMP-CoP error, the largest touch-down
 error, and the physical foot metrics a recovery is judged on (largest stance slip,
-loaded-sole tilt, swing-foot ground impulse, largest |torque| / limit). Every figure is read from the JSON; nothing is computed here but units.
+loaded-sole tilt, swing-foot ground impulse, largest |torque| / limit). Every figure is
+read from the JSON; nothing is computed here but units.
 """
 
 from __future__ import annotations
