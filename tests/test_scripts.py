@@ -44,6 +44,20 @@ SMOKE = {
     "bench_ik.py": (["--repetitions", "1"], "iterations / tick"),
     "ik_fig14.py": (["--rrd", "{tmp}/fig14.rrd"], "wrote"),
     "results_table.py": (["{tmp}/results"], "| tiny_robot | tracking |"),
+    "sensing_limits.py": (
+        [
+            "{tiny}",
+            "--controllers",
+            "tracking",
+            "--settings",
+            "latency",
+            "--max-latency",
+            "0.001",
+            "--jobs",
+            "1",
+        ],
+        "walks at",
+    ),
 }
 
 #: Scripts whose smoke (or full) run is a test in another file.
