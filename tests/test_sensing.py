@@ -404,6 +404,9 @@ def test_ground_truth_estimator_reads_mujocos_state(rec, mj):
         ('estimator = "kalman"', "sensing.estimator", "kalman"),
         ("gyro_noise = -0.1", "sensing.gyro_noise", "-0.1"),
         ('force_noise = "big"', "sensing.force_noise", "big"),
+        ("force_noise = 1e308", "sensing.force_noise", "1e+308"),
+        ("encoder_resolution = 2.0", "sensing.encoder_resolution", "2"),
+        ("latency = 0.2", "sensing.latency", "0.2"),
         ("typo = 1", "sensing.typo", "unknown key"),
     ],
 )
