@@ -123,12 +123,18 @@ class IKError(BipedDCMError):
         self.residual = float(residual)
         self.time = time
         self.iterations = iterations
+        self.detail = detail
         at = f" at t={time:.3f} s" if time is not None else ""
         extra = f"; {detail}" if detail else ""
         super().__init__(
             f"IK did not converge on {target}{at}: residual {self.residual:.3e} "
             f"after {iterations} iterations{extra}"
         )
+
+    def __reduce__(self):
+        """Pickled with its arguments, so that it crosses a process pool's boundary (a
+        worker's failed set-up reaches the parent as this error, not a broken pool)."""
+        return (type(self), (self.target, self.residual, self.time, self.iterations, self.detail))
 
 
 class WbcError(BipedDCMError):

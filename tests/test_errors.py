@@ -119,3 +119,23 @@ def test_bad_arguments_raise_the_module_error(call: str, cls: str, name: str):
     with pytest.raises(getattr(errors, cls)) as info:
         eval(call, namespace)
     assert info.value.name == name
+
+
+def test_ik_error_crosses_a_process_boundary():
+    """An IK failure in a worker's set-up (the weight shift) reaches the parent as itself:
+    pickled and unpickled it keeps its fields and its message (a process pool unpickles
+    a worker's exception; without this it broke the pool instead)."""
+    import pickle
+
+    from biped_dcm.errors import IKError
+
+    e = IKError("com", 2.5e-3, time=1.25, iterations=4, detail="the residual stopped")
+    back = pickle.loads(pickle.dumps(e))
+    assert type(back) is IKError and str(back) == str(e)
+    assert (back.target, back.residual, back.time, back.iterations, back.detail) == (
+        "com",
+        2.5e-3,
+        1.25,
+        4,
+        "the residual stopped",
+    )
