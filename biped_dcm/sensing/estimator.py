@@ -81,9 +81,9 @@ CONTACT_DEBOUNCE_OFF = 0.003
 #: error of the base position is a random walk over the handovers. Handing over at the
 #: first tick the other load is larger made the anchor pass back and forth hundreds of
 #: times in the double supports of a walk (the two loads cross each other in their
-#: noise and the robot's sway: ~300 handovers in the section-4 walk closed on the
-#: estimate, 2-6 mm of drift); with the ratio 2 (two thirds of the weight) it passes
-#: once a step.
+#: noise and the robot's sway: ~300 handovers in the section-4 walk at a 0.5 ms tick
+#: closed on the estimate, 2-6 mm of drift); with the ratio 2 (two thirds of the weight)
+#: it passes about once a step (7-9 times in that walk).
 ANCHOR_LOAD_RATIO = 2.0
 #: A foot's F/T counts in the CoP and the ground force above this vertical load [N] (a
 #: swinging foot's own inertia reads a few newtons).
