@@ -396,9 +396,10 @@ def test_estimate_and_sensor_channels_are_recorded_every_tick(short_walk):
 
 
 def test_recorded_estimation_error_is_the_runs_estimate_metrics(short_walk):
-    """The recorded error is |estimated - true| of the recorded DCMs, and over the run it
-    gives the results' estimate_dcm_error_rms, _max and estimate_tilt_error_max (computed
-    apart, in the backend's observe step); the estimate differs from the truth."""
+    """The recorded error is |estimated - true| of the recorded DCMs (their true DCM read
+    from MuJoCo's state by the recording itself), and over the run it gives the results'
+    estimate_dcm_error_rms, _max and estimate_tilt_error_max; the estimate differs from
+    the truth."""
     rows, result = short_walk
     m = result["metrics"]
     dx, dy = _scalars(rows["/plots/estimate/dcm_x"]), _scalars(rows["/plots/estimate/dcm_y"])

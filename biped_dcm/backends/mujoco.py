@@ -139,6 +139,7 @@ class MujocoBackend:
         self.q_ref: np.ndarray | None = None
         self.v_ref = np.zeros(self.robot.pin_model.nv)
         self.estimate: Estimate | None = None
+        self._tick_errors = (0.0, 0.0, 0.0)  # the last estimate's errors (DCM, COM, tilt)
         self._last_stance: tuple[str, ...] = DOUBLE_SUPPORT.stance  # of the last tick run
         self._fall_cause: str | None = None
 
@@ -230,7 +231,7 @@ class MujocoBackend:
         com, vel = d.subtree_com[self.pelvis], d.subtree_linvel[self.pelvis]
         quat = d.qpos[3:7].copy()
         mujoco.mju_normalize4(quat)  # as the state conversion does
-        self.estimate_errors.update(
+        self._tick_errors = self.estimate_errors.update(
             est.dcm, est.com, est.q[3:7], com[:2] + vel[:2] / self.omega, com, quat
         )
         return est
@@ -341,8 +342,9 @@ class MujocoBackend:
         self._ch_com[tick] = d.subtree_com[self.pelvis]
         est = self.estimator
         self._estimate_view.record(
-            tick, self.estimate, est.contact, est.reading, self.sensors.contacts.foot_fz
-        )
+            tick, self.estimate, self._tick_errors, est.contact, est.reading,
+            self.sensors.contacts.foot_fz,
+        )  # fmt: skip
 
     def run_metrics(self) -> dict:
         return {

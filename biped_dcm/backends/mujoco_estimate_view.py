@@ -23,13 +23,11 @@ Pure numpy on MuJoCo's arrays (no rerun): the recorder's channels are numpy buff
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
 from biped_dcm.robot.model import JOINT_NAMES, SIDES
-from biped_dcm.sensing.estimator import tilt_between, tilt_of_quat_xyzw
+from biped_dcm.sensing.estimator import tilt_of_quat_xyzw
 from biped_dcm.sensing.sensors import SensorLayout
 
 #: Height of MuJoCo's contact line against the sensed one, and the right foot's offset.
@@ -72,13 +70,14 @@ class EstimateView:
         self._force_idx = np.concatenate([lay.force[s] for s in SIDES])
         self._torque_idx = np.concatenate([lay.torque[s] for s in SIDES])
 
-    def record(self, tick: int, est, sensed_contact, reading: np.ndarray,
-               true_loads: np.ndarray) -> None:  # fmt: skip
+    def record(self, tick: int, est, errors: tuple[float, float, float], sensed_contact,
+               reading: np.ndarray, true_loads: np.ndarray) -> None:  # fmt: skip
         """Row ``tick``: the estimate ``est`` (an
-        :class:`~biped_dcm.backends.mujoco_estimate.Estimate`), the estimator's contact
-        flags (``None``: MuJoCo's), the sensor frame it read, and the soles' true loads
-        (2,) [N] of the last step (MuJoCo's contacts). MuJoCo's COM and its velocity must
-        be current (``observe`` computed them)."""
+        :class:`~biped_dcm.backends.mujoco_estimate.Estimate`), its errors against the
+        truth (DCM [m], COM [m], tilt [rad]: :meth:`EstimateErrors.update`'s), the
+        estimator's contact flags (``None``: MuJoCo's), the sensor frame it read, and the
+        soles' true loads (2,) [N] of the last step (MuJoCo's contacts). MuJoCo's COM and
+        its velocity must be current (``observe`` computed them)."""
         d = self.data
         com = d.subtree_com[self.pelvis]
         vel = d.subtree_linvel[self.pelvis]
@@ -88,12 +87,11 @@ class EstimateView:
         self.dcm_y[tick] = (dy, est.dcm[1])
         self.com_x[tick] = (com[0], est.com[0])
         self.com_y[tick] = (com[1], est.com[1])
-        e_dcm = math.hypot(est.dcm[0] - dx, est.dcm[1] - dy)
-        self.error[tick] = (e_dcm, float(np.linalg.norm(est.com - com)))
+        e_dcm, e_com, e_tilt = errors
+        self.error[tick] = (e_dcm, e_com)
         w, x, y, z = d.qpos[3:7]
-        true_xyzw = np.array((x, y, z, w))
-        t_true, t_est = tilt_of_quat_xyzw(true_xyzw), tilt_of_quat_xyzw(est.q[3:7])
-        self.tilt[tick] = (t_true, t_est, tilt_between(true_xyzw, est.q[3:7]))
+        t_true = tilt_of_quat_xyzw(np.array((x, y, z, w)))
+        self.tilt[tick] = (t_true, tilt_of_quat_xyzw(est.q[3:7]), e_tilt)
         row = self.contact[tick]
         for k in range(2):
             mj = float(true_loads[k] > 0.0)

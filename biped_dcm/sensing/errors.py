@@ -34,15 +34,19 @@ class EstimateErrors:
         self._com_sq = 0.0
         self._tilt_max = 0.0
 
-    def update(self, dcm, com, quat_xyzw, true_dcm, true_com, true_quat_wxyz) -> None:
+    def update(
+        self, dcm, com, quat_xyzw, true_dcm, true_com, true_quat_wxyz
+    ) -> tuple[float, float, float]:
         """One tick: the estimate (DCM (2,), COM (3,), pelvis quaternion x y z w) and the
-        truth (DCM, COM, MuJoCo's pelvis quaternion w x y z)."""
+        truth (DCM, COM, MuJoCo's pelvis quaternion w x y z). Returns the tick's errors:
+        DCM [m], COM [m], tilt [rad]."""
         ex, ey = float(dcm[0] - true_dcm[0]), float(dcm[1] - true_dcm[1])
         e2 = ex * ex + ey * ey
         self._dcm_sq += e2
         self._dcm_max = max(self._dcm_max, math.sqrt(e2))
         d = np.asarray(com, dtype=float) - np.asarray(true_com, dtype=float)
-        self._com_sq += float(d @ d)
+        c2 = float(d @ d)
+        self._com_sq += c2
         if np.array_equal(
             np.asarray(quat_xyzw)[[3, 0, 1, 2]], np.asarray(true_quat_wxyz)
         ):  # the same orientation (ground truth): exactly no tilt error
@@ -51,6 +55,7 @@ class EstimateErrors:
             tilt = _tilt_between_xyzw_wxyz(quat_xyzw, true_quat_wxyz)
         self._tilt_max = max(self._tilt_max, tilt)
         self.ticks += 1
+        return math.sqrt(e2), math.sqrt(c2), tilt
 
     def metrics(self) -> dict[str, float | None]:
         n = self.ticks
