@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -25,8 +26,11 @@ from biped_dcm.sensing.estimator import (
     CONTACT_DEBOUNCE_OFF,
     CONTACT_DEBOUNCE_ON,
     COP_MIN_LOAD,
+    VELOCITY_FUSION_TAU,
     GroundTruthEstimator,
     KinematicInertialEstimator,
+    debounce_ticks,
+    fusion_weight,
 )
 from biped_dcm.sensing.offline import replay
 from biped_dcm.sensing.replay import record_run
@@ -256,7 +260,8 @@ def test_contact_detection_against_mujocos_contacts(rec, default_replay):
     t = rec.t
     for k in range(2):
         fz, touching = rec.foot_fz[:, k], rec.sole_contact[:, k]
-        w_on, w_off = CONTACT_DEBOUNCE_ON + 2, CONTACT_DEBOUNCE_OFF + 2
+        w_on = debounce_ticks(CONTACT_DEBOUNCE_ON, rec.dt) + 2
+        w_off = debounce_ticks(CONTACT_DEBOUNCE_OFF, rec.dt) + 2
         on = np.array([i >= w_on and fz[i - w_on : i + 1].min() > 60.0
                        for i in range(len(t))])  # fmt: skip
         off = np.array([i >= w_off and not touching[i - w_off : i + 1].any()
@@ -308,6 +313,56 @@ def test_compiled_estimator_is_its_numpy_reference(rec, mj):
         assert ea.contact == eb.contact and ea.anchor == eb.anchor, i
 
 
+def test_estimator_constants_follow_the_tick():
+    """The debouncing is the same time at any tick (10 / 3 ticks at 1 ms, 20 / 6 at 0.5
+    ms), and two velocity-fusion steps at 0.5 ms weigh the inertial prediction as one at
+    1 ms (the same time constant)."""
+    assert [debounce_ticks(CONTACT_DEBOUNCE_ON, dt) for dt in (1e-3, 5e-4)] == [10, 20]
+    assert [debounce_ticks(CONTACT_DEBOUNCE_OFF, dt) for dt in (1e-3, 5e-4)] == [3, 6]
+    one, half = fusion_weight(VELOCITY_FUSION_TAU, 1e-3), fusion_weight(VELOCITY_FUSION_TAU, 5e-4)
+    assert half**2 == pytest.approx(one, rel=1e-12)
+    assert 0.97 < one < 0.99
+
+
+def test_the_anchor_passes_once_a_step(rec, default_replay):
+    """The anchor changes feet only when the other foot carries twice its load: on the
+    recorded walk (weight shift, two steps, standing) once per shift of the weight, not
+    each time the two sensed loads cross in double support (they do, many times)."""
+    sides = np.array(default_replay.anchor)
+    handovers = int((sides[1:] != sides[:-1]).sum())
+    fz = default_replay.foot_fz
+    crossings = int(np.sum(np.diff(np.sign(fz[:, 0] - fz[:, 1])) != 0))
+    assert 2 <= handovers <= 5, handovers
+    assert crossings > 5 * handovers, (handovers, crossings)
+
+
+def test_the_loop_updates_the_estimator_once_a_tick_from_the_weight_shift_on():
+    """Closed on the kinematic-inertial estimator, the estimate the robot's tick used at
+    every tick (the weight shift's included) is, bit for bit, the estimator replayed
+    offline on the sensor readings of those ticks, one update each: the weight shift
+    does not update it an extra time at its start."""
+    from biped_dcm.loop import build_plan, n_ticks_for, run_scenario
+    from biped_dcm.recording import NullRecorder
+    from biped_dcm.sensing.replay import RecordingBackend
+
+    class Spy(RecordingBackend):
+        def __init__(self, *args) -> None:
+            self.used: list[np.ndarray] = []
+            super().__init__(*args)
+
+        def _tick(self, zmp, push, est, support, judged) -> None:
+            self.used.append(est.dcm.copy())
+            super()._tick(zmp, push, est, support, judged)
+
+    sc = walk_scenario()
+    assert sc.sensing.estimator == "kinematic_inertial"
+    backend = Spy(sc, build_plan(sc))
+    run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
+    r = backend.recording(False)
+    assert (r.t < 0).sum() == round(1.0 / sc.sim.dt)  # the weight shift: 0.5 s + 0.5 s settle
+    np.testing.assert_array_equal(np.array(backend.used), replay(r, sc.sensing).dcm)
+
+
 def test_same_seed_same_estimate_other_seed_other_estimate(rec, default_replay):
     """The same seed gives the same estimate bit for bit; another seed a different one."""
     again = replay(rec, SensingSpec())
@@ -349,6 +404,9 @@ def test_ground_truth_estimator_reads_mujocos_state(rec, mj):
         ('estimator = "kalman"', "sensing.estimator", "kalman"),
         ("gyro_noise = -0.1", "sensing.gyro_noise", "-0.1"),
         ('force_noise = "big"', "sensing.force_noise", "big"),
+        ("force_noise = 1e308", "sensing.force_noise", "1e+308"),
+        ("encoder_resolution = 2.0", "sensing.encoder_resolution", "2"),
+        ("latency = 0.2", "sensing.latency", "0.2"),
         ("typo = 1", "sensing.typo", "unknown key"),
     ],
 )
@@ -410,3 +468,19 @@ def test_estimate_errors_are_zero_for_the_truth_and_measure_offsets():
     assert m["estimate_dcm_error_rms"] == pytest.approx(0.005 / math.sqrt(2))
     assert m["estimate_com_error_rms"] == pytest.approx(0.01 / math.sqrt(2))
     assert m["estimate_tilt_error_max"] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("kind", ["tracking", "end_of_step"])
+def test_heavy_sensing_walks_differ_from_the_section4_walks_only_in_their_sensing(kind):
+    """The heavy-sensing scenarios (they must walk: ``biped-dcm check`` runs them) are the
+    section-4 walks with noise_scale = 3 and 5 ms latency on the default estimator."""
+    from biped_dcm.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    base = load_scenario(root / f"walk_section4_{kind}.toml")
+    heavy = load_scenario(root / f"walk_section4_{kind}_heavy_sensing.toml")
+    assert heavy.sensing == replace(base.sensing, noise_scale=3.0, latency=0.005)
+    assert heavy.sensing.estimator == "kinematic_inertial"
+    assert heavy.expect.outcome == "recover"
+    for field in ("backend", "model", "plan", "controller", "robot", "pushes", "sim"):
+        assert getattr(heavy, field) == getattr(base, field), field

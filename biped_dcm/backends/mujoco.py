@@ -44,6 +44,7 @@ from biped_dcm.backends.mujoco_estimate import (
     Sensors,
     make_estimator,
 )
+from biped_dcm.backends.mujoco_estimate_view import EstimateView
 from biped_dcm.backends.mujoco_joint_level import JointLevel, TorqueQP
 from biped_dcm.backends.mujoco_judge import (
     LOW_BODY_HEIGHT,
@@ -138,6 +139,7 @@ class MujocoBackend:
         self.q_ref: np.ndarray | None = None
         self.v_ref = np.zeros(self.robot.pin_model.nv)
         self.estimate: Estimate | None = None
+        self._tick_errors = (0.0, 0.0, 0.0)  # the last estimate's errors (DCM, COM, tilt)
         self._last_stance: tuple[str, ...] = DOUBLE_SUPPORT.stance  # of the last tick run
         self._fall_cause: str | None = None
 
@@ -195,7 +197,8 @@ class MujocoBackend:
     def _shift_weight(self) -> None:
         """The weight shift (``robot.weight_shift`` seconds, simulated, before t = 0 and
         not part of the run's timeline): the DCM from between the feet to the plan's DCM
-        at t = 0, under the same joint level, both feet in stance."""
+        at t = 0, under the same joint level, both feet in stance. The estimator is updated
+        once a tick, as in the run: the first tick's estimate also gives the shift's start."""
         est = self.estimator.update(0.0, self.sensors)
         shift = WeightShift(
             est.dcm,
@@ -206,14 +209,17 @@ class MujocoBackend:
             self.phase.polygon_of(DOUBLE_SUPPORT.stance),
         )
         for i in range(shift.ticks):
-            est = self.estimator.update(0.0, self.sensors)
+            if i > 0:
+                est = self.estimator.update(0.0, self.sensors)
             self._tick(shift.zmp(i, est.dcm), None, est, DOUBLE_SUPPORT, judged=False)
 
     # ------------------------------------------------------------------ Backend API
     def observe(self) -> Measurement:
         """Sense, estimate and update the support phase for the current time (the one
         step of a tick that changes the backend before the controller runs)."""
+        c0 = time.perf_counter()
         est = self.estimator.update(self.t, self.sensors)
+        self.metrics.time_estimate(time.perf_counter() - c0)
         landed = len(self.phase.touchdowns)
         self.phase.update(self.t, est, self.estimator)
         self.estimate = est
@@ -225,7 +231,7 @@ class MujocoBackend:
         com, vel = d.subtree_com[self.pelvis], d.subtree_linvel[self.pelvis]
         quat = d.qpos[3:7].copy()
         mujoco.mju_normalize4(quat)  # as the state conversion does
-        self.estimate_errors.update(
+        self._tick_errors = self.estimate_errors.update(
             est.dcm, est.com, est.q[3:7], com[:2] + vel[:2] / self.omega, com, quat
         )
         return est
@@ -324,6 +330,7 @@ class MujocoBackend:
         self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
         self._ch_fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
         self._ch_com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
+        self._estimate_view = EstimateView(recorder, self.model, self.data, self.pelvis, self.omega)
 
     def record(self, recorder, tick: int) -> None:
         d = self.data
@@ -333,6 +340,11 @@ class MujocoBackend:
         self._ch_tau[tick] = d.ctrl
         self._ch_fz[tick] = self.sensors.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
+        est = self.estimator
+        self._estimate_view.record(
+            tick, self.estimate, self._tick_errors, est.contact, est.reading,
+            self.sensors.contacts.foot_fz,
+        )  # fmt: skip
 
     def run_metrics(self) -> dict:
         return {
