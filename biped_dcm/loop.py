@@ -6,6 +6,10 @@
     backend.advance(p, pushes.at(tick))             # one tick of physics
     recorder rows <- t, state, p, ...               # buffered, sent as columns
 
+With ``[stepping] enabled``, a stage between the observation and the controller may
+re-make the plan (step adjustment, :mod:`biped_dcm.stepping`); the controller, the
+reference and the backend (``backend.replan``) use the new plan from that tick on.
+
 The loop stops at the end of the plan plus ``sim.settle``, at a fall, or on
 Ctrl-C; in every case the recording is closed and the results up to that point
 are returned.
@@ -51,6 +55,23 @@ def build_plan(scenario: Scenario) -> DcmPlan:
         dcm_end=None if p.dcm_end is None else np.asarray(p.dcm_end, dtype=float),
         initial_com=None if p.initial_com is None else np.asarray(p.initial_com, dtype=float),
         double_support=p.double_support,
+    )
+
+
+def build_stepping(scenario: Scenario, plan: DcmPlan):
+    """The step-adjustment stage a scenario asks for, or None (``[stepping]`` off)."""
+    if not scenario.stepping.enabled:
+        return None
+    from biped_dcm.stepping.stage import SteppingStage
+
+    return SteppingStage(
+        scenario.stepping,
+        plan,
+        scenario.sim.dt,
+        (scenario.model.sole_length, scenario.model.sole_width),
+        scenario.controller.zmp_margin,
+        scenario.robot.stance_width,
+        scenario.robot.swing_clearance,
     )
 
 
@@ -157,12 +178,15 @@ def run_scenario(
     pushes = PushSchedule(scenario.pushes, dt)
     clamp = scenario.controller.clamp_zmp
     margin = scenario.controller.zmp_margin
+    stepping = build_stepping(scenario, plan)
 
     rec = recorder
     table = np.full((n, N_COLUMNS), np.nan)
     table[:, COLUMNS["push_force"]] = 0.0
     plots = RunPlots(rec, table)
     backend.register_channels(rec)
+    if stepping is not None:
+        stepping.register_channels(rec)
 
     sole_len, sole_wid = scenario.model.sole_length, scenario.model.sole_width
     rec.log_static_footprints(np.asarray(scenario.plan.footsteps), sole_len, sole_wid)
@@ -209,6 +233,14 @@ def run_scenario(
             c0 = clock()
             m = backend.observe()
             c1 = clock()
+            if stepping is not None:
+                adapted = stepping.update(tick, t, m.dcm)
+                if adapted is not None:
+                    plan = log.plan = adapted
+                    reference, t_end = plan.reference, plan.t_end
+                    backend.replan(plan)
+                    rec.event(t, stepping.describe_last(), "WARN")
+                stepping.record(tick)
             ref = reference(t)
             wanted = controller.zmp(t, m.dcm, plan)
             if clamp:
@@ -271,6 +303,7 @@ def run_scenario(
     except KeyboardInterrupt as exc:
         log.interrupted = True
         _finish(log, rec, backend, plots, wall0, (t_measure, t_control, t_advance, t_record))
+        _stepping_results(log, stepping)
         exc.run_log = log
         raise
     except BipedDCMError as exc:
@@ -285,7 +318,17 @@ def run_scenario(
         else:
             rec.event(t_fail, f"run failed: {reason}", "ERROR")
     _finish(log, rec, backend, plots, wall0, (t_measure, t_control, t_advance, t_record))
+    _stepping_results(log, stepping)
     return log
+
+
+def _stepping_results(log: RunLog, stepping) -> None:
+    """The step adjustment's metrics and nominal plan in the log (when it ran)."""
+    if stepping is None:
+        return
+    log.plan_nominal = stepping.nominal
+    log.extra.update(stepping.metrics())
+    log.extra["stepping_time_per_tick_us"] = 1e6 * stepping.solve_time / max(log.ticks, 1)
 
 
 def _explain_fall(backend, detail: str, criterion: bool) -> tuple[str, str]:

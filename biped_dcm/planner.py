@@ -133,14 +133,18 @@ class DcmPlan:
         initial_com: COM at t = 0 ``(2,)`` [m]; default the first footprint.
         double_support: length D of the double-support ZMP ramp at the start of every
             step k >= 1 [s], 0 <= D < T; 0 is the paper's instantaneous exchange.
+        step_times: optional per-step durations ``(n,)`` [s], each > D (a plan re-timed
+            by step adjustment, :mod:`biped_dcm.stepping`); default every step T. Step k
+            then spans [sum of the durations before it, that plus its own].
 
     Attributes:
         omega: w [1/s].
         footsteps: ``(n, 2)`` [m] (a read-only copy).
-        step_time: T [s].
+        step_time: T [s], the nominal step duration.
         double_support: D [s].
         n_steps: n.
-        t_end: n T [s].
+        step_times: ``(n,)`` per-step durations [s] (all T unless given).
+        t_end: their sum, n T when not re-timed [s].
         dcm_end: ``(2,)`` [m].
         dcm_at_step_start: ``(n+1, 2)`` [m], the DCM at t = k T for k = 0..n-1, then
             ``dcm_end`` (xi_1..xi_n, xi_end in the paper's 1-based notation).
@@ -161,6 +165,7 @@ class DcmPlan:
         dcm_end: np.ndarray | None = None,
         initial_com: np.ndarray | None = None,
         double_support: float = 0.0,
+        step_times: np.ndarray | None = None,
     ) -> None:
         try:
             steps = np.array(footsteps, dtype=float)
@@ -183,6 +188,16 @@ class DcmPlan:
         D = _as_scalar(double_support, "double_support")
         if not 0.0 <= D < T:
             raise PlanError(f"double_support must satisfy 0 <= D < step_time = {T} [s], got {D}")
+        n = steps.shape[0]
+        if step_times is None:
+            durations = [T] * n
+        else:
+            durations = [float(v) for v in np.asarray(step_times, dtype=float).reshape(-1)]
+            if len(durations) != n or not all(math.isfinite(v) and v > D for v in durations):
+                raise PlanError(
+                    f"step_times must be {n} finite durations > double_support = {D} [s], "
+                    f"got {step_times!r}"
+                )
         xi_end = steps[-1].copy() if dcm_end is None else _as_point(dcm_end, "dcm_end")
         x_init = steps[0].copy() if initial_com is None else _as_point(initial_com, "initial_com")
 
@@ -192,16 +207,25 @@ class DcmPlan:
         self.footsteps = steps
         self.step_time = T
         self.double_support = D
-        self.n_steps = n = steps.shape[0]
-        self.t_end = n * T
+        self.n_steps = n
+        self.step_times = np.array(durations)
+        self.step_times.setflags(write=False)
         self.dcm_end = xi_end
-        self._step_starts = [k * T for k in range(n)]
+        if step_times is None:
+            starts = [k * T for k in range(n + 1)]  # exactly k T, as without re-timing
+        else:
+            starts = [0.0]
+            for d in durations:
+                starts.append(starts[-1] + d)
+        self._step_starts = starts[:-1]
+        self._step_ends = starts[1:]
+        self.t_end = starts[-1]
 
         # Segment layout: (t_start, duration, step, phase, p0, slope).
         layout: list[tuple[float, float, int, str, np.ndarray, np.ndarray]] = []
         for k in range(n):
             t_k = self._step_starts[k]
-            t_next = (k + 1) * T
+            t_next = self._step_ends[k]
             if k >= 1 and D > 0.0:
                 slope = (steps[k] - steps[k - 1]) / D
                 layout.append((t_k, D, k, "double", steps[k - 1], slope))
@@ -275,12 +299,12 @@ class DcmPlan:
     # ------------------------------------------------------------------ timing
 
     def step_start(self, k: int) -> float:
-        """Start time k T of step k [s]."""
-        return k * self.step_time
+        """Start time of step k [s] (k T unless re-timed)."""
+        return self._step_starts[k] if k < self.n_steps else self.t_end
 
     def step_end(self, k: int) -> float:
-        """End time (k+1) T of step k [s]."""
-        return (k + 1) * self.step_time
+        """End time of step k [s] ((k+1) T unless re-timed)."""
+        return self._step_ends[k]
 
     def step_index(self, t: float) -> int:
         """0-based step containing ``t``, clamped to [0, n-1] (n-1 also after ``t_end``).

@@ -67,6 +67,9 @@ class RunLog:
     #: Per-tick physical judgements by the backend (the robot's: ``stance_slip`` [m],
     #: ``foot_tilt`` [rad], ``swing_impulse`` [N s]); empty on the point mass.
     series: dict = field(default_factory=dict)
+    #: With step adjustment, the scenario's plan (``plan`` is then the adapted one the
+    #: run ended with); else None.
+    plan_nominal: DcmPlan | None = None
 
 
 def stage_times(log: RunLog, clocks: tuple) -> None:

@@ -35,6 +35,7 @@ from biped_dcm.scenario_spec import (
     SimSpec,
 )
 from biped_dcm.sensing.settings import parse_sensing
+from biped_dcm.stepping.settings import parse_stepping
 
 __all__ = [
     "BACKENDS",
@@ -381,6 +382,7 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         raise ScenarioError(path, "robot", 'the [robot] table only applies to backend = "mujoco"')
 
     sensing = parse_sensing(top.sub("sensing"), backend, sim.dt)
+    stepping = parse_stepping(top.sub("stepping"), sim.dt)
 
     v = top.sub("recovery")
     rd = RecoverySpec()
@@ -423,6 +425,7 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         robot=robot,
         recovery=recovery,
         sensing=sensing,
+        stepping=stepping,
         source=source,
     )
 

@@ -9,6 +9,7 @@ from typing import Any
 from biped_dcm.controllers import CONTROLLER_KINDS
 from biped_dcm.errors import ScenarioError
 from biped_dcm.sensing.settings import SensingSpec
+from biped_dcm.stepping.settings import SteppingSpec
 
 BACKENDS = ("lip", "mujoco")
 OUTCOMES = ("recover", "fall")
@@ -166,6 +167,7 @@ class Scenario:
     source: str = ""
     recovery: RecoverySpec = field(default_factory=RecoverySpec)
     sensing: SensingSpec = field(default_factory=SensingSpec)
+    stepping: SteppingSpec = field(default_factory=SteppingSpec)
 
     def with_controller(self, kind: str) -> Scenario:
         """The same scenario under another controller kind (``--controller``)."""

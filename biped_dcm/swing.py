@@ -99,6 +99,7 @@ class SwingTrajectory:
         if not 0.0 < f <= 1.0:
             msg = f"swing horizontal_fraction must be in (0, 1], got {f}"
             raise SwingError(msg, "horizontal_fraction")
+        self.horizontal_fraction = f
         self._h_end = f * d
         self.horizontal = ClampedCubicSpline([0.0, self._h_end], np.stack([p0[:2], p1[:2]]))
         self.vertical = ClampedCubicSpline([0.0, 0.5 * d, d], [p0[2], self.apex_height, p1[2]])
@@ -204,3 +205,94 @@ class ClampedCubicSpline:
 
 def _as_position(value: object, name: str) -> np.ndarray:
     return finite_point(value, name, (3,), "a (3,) position [m]", SwingError)
+
+
+def _hermite(p0, v0, p1, v1, h: float) -> tuple:
+    """Coefficients ``(a, b, c, d)`` of the cubic a s^3 + b s^2 + c s + d on [0, h] from
+    value/slope ``p0, v0`` to ``p1, v1`` (scalars or arrays)."""
+    dp = p1 - p0
+    a = (v0 + v1) / h**2 - 2.0 * dp / h**3
+    b = 3.0 * dp / h**2 - (2.0 * v0 + v1) / h
+    return a, b, v0, p0
+
+
+class RetargetedSwing:
+    """A swing re-aimed mid-flight at a new footprint and touch-down time (step
+    adjustment, docs/stepping.md), smooth: position and velocity continuous where it
+    starts.
+
+    From the sole's position and velocity at ``t_now`` (from the swing it replaces):
+
+    - horizontally, one cubic Hermite to ``end`` with zero velocity, done at the same
+      fraction of the (re-timed) swing as the original (``horizontal_fraction``), but
+      no sooner than halfway through the time left;
+    - vertically, a Hermite cubic to the apex height with zero velocity at the middle
+      of the re-timed swing, then down to ``end``'s height (zero velocity); past that
+      middle, straight down to it.
+
+    Args:
+        previous: the swing being re-aimed (:class:`SwingTrajectory` or this class).
+        t_now: when [s], inside the previous swing.
+        end: new touch-down position ``(3,)`` [m].
+        t_end: new touch-down time [s], > ``t_now``.
+
+    Attributes: those of :class:`SwingTrajectory` (``start`` is the lift-off position,
+    ``t_start`` the lift-off time).
+    """
+
+    def __init__(self, previous, t_now: float, end: np.ndarray, t_end: float) -> None:
+        p1 = _as_position(end, "end")
+        t_now = _finite(t_now, "t_now", SwingError)
+        t_end = _finite(t_end, "t_end", SwingError)
+        if not t_end > t_now:
+            raise SwingError(f"re-aimed touch-down {t_end} must be after t_now {t_now}", "t_end")
+        now = previous.sample(t_now)
+        self.start = previous.start
+        self.end = p1
+        self.end.setflags(write=False)
+        self.t_start = previous.t_start
+        self.t_end = t_end
+        self.duration = t_end - self.t_start
+        self.clearance = previous.clearance
+        self.apex_height = previous.apex_height
+        self.horizontal_fraction = getattr(previous, "horizontal_fraction", 1.0)
+        self._t0 = t_now
+        left = t_end - t_now
+        h_end = max(self.t_start + self.horizontal_fraction * self.duration, t_now + 0.5 * left)
+        self._h = min(h_end, t_end) - t_now
+        self._ch = _hermite(now.position[:2], now.velocity[:2], p1[:2], np.zeros(2), self._h)
+        mid = self.t_start + 0.5 * self.duration
+        z0, vz0 = float(now.position[2]), float(now.velocity[2])
+        if mid - t_now > 1e-3:
+            self._knots = (mid - t_now, t_end - mid)
+            self._cv = (
+                _hermite(z0, vz0, self.apex_height, 0.0, mid - t_now),
+                _hermite(self.apex_height, 0.0, float(p1[2]), 0.0, t_end - mid),
+            )
+        else:
+            self._knots = (left,)
+            self._cv = (_hermite(z0, vz0, float(p1[2]), 0.0, left),)
+
+    def sample(self, t: float) -> SwingSample:
+        """Sole position, velocity and acceleration at ``t`` [s] (before ``t_now`` the
+        values at ``t_now``; after the touch-down, ``end`` at rest)."""
+        s = max(t - self._t0, 0.0)
+        if t >= self.t_end:
+            return SwingSample(self.end.copy(), np.zeros(3), np.zeros(3))
+        pos, vel, acc = np.zeros(3), np.zeros(3), np.zeros(3)
+        if s >= self._h:
+            pos[:2] = self.end[:2]
+        else:
+            a, b, c, d = self._ch
+            pos[:2] = ((a * s + b) * s + c) * s + d
+            vel[:2] = (3.0 * a * s + 2.0 * b) * s + c
+            acc[:2] = 6.0 * a * s + 2.0 * b
+        u = s
+        piece = 0
+        if len(self._knots) == 2 and s >= self._knots[0]:
+            u, piece = s - self._knots[0], 1
+        a, b, c, d = self._cv[piece]
+        pos[2] = ((a * u + b) * u + c) * u + d
+        vel[2] = (3.0 * a * u + 2.0 * b) * u + c
+        acc[2] = 6.0 * a * u + 2.0 * b
+        return SwingSample(pos, vel, acc)

@@ -35,7 +35,13 @@ class LipBackend:
         self.com = start.com.copy()
         self.com_vel = start.com_vel.copy()
         self.last_zmp = start.zmp.copy()
-        length, width = scenario.model.sole_length, scenario.model.sole_width
+        self._sole_size = (scenario.model.sole_length, scenario.model.sole_width)
+        self.replan(plan)
+
+    def replan(self, plan: DcmPlan) -> None:
+        """Follow a re-made plan (step adjustment): its footprints and step times."""
+        self.plan = plan
+        length, width = self._sole_size
         self._soles = [
             SupportPolygon(sole_corners(np.asarray(f), 0.0, length, width)) for f in plan.footsteps
         ]

@@ -1,0 +1,175 @@
+"""The step adapter: next footprint, time left in the step and DCM offset at touch-down
+from the measured DCM, in one small QP (after Khadiv et al. 2017's step timing
+adaptation; docs/stepping.md).
+
+Pure numpy and quadprog. Holding the CoP at c for the rest of the step, the LIP DCM
+obeys xi(T) = c + e^(w T_left) (xi - c) (eq. 11 of Dong et al. integrated, the ZMP
+constant). With tau = e^(w T_left) the touch-down condition
+
+    u + b = c + tau (xi - c)                                          (1)
+
+is linear in the next footprint u (2,), tau and the DCM offset b (2,) at touch-down.
+The adapter minimises
+
+    J = w_u |u - u_nom|^2 + w_t (tau - tau_nom)^2 + w_b |b - b_nom|^2
+
+subject to (1) and to the leg's limits: u in the step box (length forward / backward,
+width min / max to the swing side of the stance foot), tau in [e^(w T_lo), e^(w T_hi)]
+(the shortest swing, the freeze at its end, and never longer than planned), and the
+swing sole's speed: |u_i - s_i| <= v_max T_left per axis, s the sole's position now.
+With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord
+between the tau bounds, which lies below it, so the linear bound it imposes is never
+looser than the true one. b is eliminated with (1): the QP has three variables
+(u_x, u_y, tau), box and four speed rows, solved by quadprog (microseconds).
+
+How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
+not every tick: the measured DCM changes little in 10 ms outside a push (under a
+push the decision tracks it within a period), one solve of quadprog from Python costs
+some 20-40 us, and a re-plan (the backward recursion over the footprints) some
+100 us; at 10 ms their average cost per tick is a few us (scripts/bench.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import quadprog
+
+from biped_dcm.stepping.settings import SteppingSpec
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One decision's data, world frame, horizontal [m] unless said.
+
+    Attributes:
+        stance: stance footprint ``(2,)``.
+        side: +1 when the swing foot lands to the left (+y) of the stance foot, -1 right.
+        dcm: measured DCM ``(2,)``.
+        cop: CoP the adapter assumes held for the rest of the step ``(2,)`` (c of (1)).
+        swing: swing sole's position now ``(2,)``.
+        footprint_nominal: u_nom ``(2,)``.
+        offset_nominal: b_nom ``(2,)``, the plan's DCM at touch-down minus u_nom.
+        time_nominal: T_left the plan gives [s] (tau_nom = e^(w T_left)).
+        time_min: shortest T_left allowed [s]; time_max: longest [s].
+    """
+
+    stance: np.ndarray
+    side: float
+    dcm: np.ndarray
+    cop: np.ndarray
+    swing: np.ndarray
+    footprint_nominal: np.ndarray
+    offset_nominal: np.ndarray
+    time_nominal: float
+    time_min: float
+    time_max: float
+
+
+@dataclass(frozen=True)
+class StepDecision:
+    """The adapter's answer.
+
+    Attributes:
+        footprint: next footprint u ``(2,)`` [m].
+        time_left: T_left [s], = ln(tau) / w.
+        tau: e^(w T_left).
+        offset: DCM offset b = xi(T) - u at touch-down predicted by (1) ``(2,)`` [m].
+    """
+
+    footprint: np.ndarray
+    time_left: float
+    tau: float
+    offset: np.ndarray
+
+
+class StepAdapter:
+    """Solves the QP of the module docstring.
+
+    Args:
+        spec: the ``[stepping]`` settings (limits and weights).
+        omega: LIP natural frequency w [1/s].
+    """
+
+    def __init__(self, spec: SteppingSpec, omega: float) -> None:
+        self.spec = spec
+        self.omega = float(omega)
+
+    def box(self, stance: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray]:
+        """The step box ``(low (2,), high (2,))`` [m] around the stance footprint."""
+        s = self.spec
+        if side > 0.0:
+            y = (stance[1] + s.width_min, stance[1] + s.width_max)
+        else:
+            y = (stance[1] - s.width_max, stance[1] - s.width_min)
+        low = np.array([stance[0] - s.step_length_backward, y[0]])
+        high = np.array([stance[0] + s.step_length_forward, y[1]])
+        return low, high
+
+    def tau_bounds(self, time_min: float, time_max: float) -> tuple[float, float]:
+        """``(tau_lo, tau_hi)`` for T_left in [time_min, time_max] [s]."""
+        w = self.omega
+        lo = min(time_min, time_max)
+        return math.exp(w * lo), math.exp(w * time_max)
+
+    def solve(self, p: StepProblem) -> StepDecision:
+        """The decision for ``p``.
+
+        Raises:
+            ValueError: the constraints cannot all hold (quadprog's "constraints are
+                inconsistent"); the caller keeps its plan.
+        """
+        s, w = self.spec, self.omega
+        wu, wt, wb = s.weight_step, s.weight_time, s.weight_offset
+        c = np.asarray(p.cop, dtype=float)
+        e = np.asarray(p.dcm, dtype=float) - c
+        r = c - np.asarray(p.offset_nominal, dtype=float)
+        un = np.asarray(p.footprint_nominal, dtype=float)
+        tn = math.exp(w * p.time_nominal)
+        # J / 2 with b = r + tau e - u (1): 1/2 x'Gx - a'x, x = (u_x, u_y, tau).
+        G = np.array(
+            [
+                [wu + wb, 0.0, -wb * e[0]],
+                [0.0, wu + wb, -wb * e[1]],
+                [-wb * e[0], -wb * e[1], wt + wb * float(e @ e)],
+            ]
+        )
+        a = np.array([wu * un[0] + wb * r[0], wu * un[1] + wb * r[1], wt * tn - wb * float(e @ r)])
+        low, high = self.box(p.stance, p.side)
+        tau_lo, tau_hi = self.tau_bounds(p.time_min, p.time_max)
+        # Rows C' x >= rhs: the box, the tau bounds, then the speed chord per axis.
+        rows = [
+            ([1.0, 0.0, 0.0], low[0]),
+            ([-1.0, 0.0, 0.0], -high[0]),
+            ([0.0, 1.0, 0.0], low[1]),
+            ([0.0, -1.0, 0.0], -high[1]),
+            ([0.0, 0.0, 1.0], tau_lo),
+            ([0.0, 0.0, -1.0], -tau_hi),
+        ]
+        t_lo = math.log(tau_lo) / w
+        if tau_hi > tau_lo:
+            k = (p.time_max - t_lo) / (tau_hi - tau_lo)  # chord slope of T_left(tau) [s]
+        else:
+            k = 0.0
+        v = s.swing_speed_max
+        sw = np.asarray(p.swing, dtype=float)
+        for i in (0, 1):
+            # |u_i - s_i| <= v (t_lo + k (tau - tau_lo)).
+            unit = [0.0, 0.0, 0.0]
+            unit[i] = 1.0
+            reach = v * (t_lo - k * tau_lo)
+            rows.append(([-unit[0], -unit[1], v * k], -sw[i] - reach))
+            rows.append(([unit[0], unit[1], v * k], sw[i] - reach))
+        C = np.array([r_[0] for r_ in rows]).T
+        rhs = np.array([r_[1] for r_ in rows])
+        x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
+        u = x[:2].copy()
+        tau = float(min(max(x[2], tau_lo), tau_hi))
+        return StepDecision(
+            footprint=u,
+            time_left=math.log(tau) / w,
+            tau=tau,
+            offset=c + tau * e - u,
+        )

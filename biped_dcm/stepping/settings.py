@@ -1,0 +1,121 @@
+"""The ``[stepping]`` table of a scenario: limits of the step adjustment and its weights.
+
+Parsed by :func:`parse_stepping` from the scenario reader. Every key is documented in
+``scenarios/README.md``; the defaults are the robot's, derived from its leg geometry in
+docs/stepping.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from biped_dcm.errors import ScenarioError
+
+#: The longest distance between consecutive footprints the robot's legs span [m] (the
+#: plan's own bound, scenario.ROBOT_MAX_STEP; kept here so the module stands alone,
+#: a test holds the two equal).
+LEG_SPAN = 0.6
+
+
+@dataclass(frozen=True)
+class SteppingSpec:
+    """Step adjustment settings (docs/stepping.md).
+
+    The step limits are in the world frame (the plans walk along +x) and relative to
+    the stance footprint: the next footprint lies within ``step_length_forward`` ahead
+    and ``step_length_backward`` behind it, and ``width_min`` to ``width_max`` to the
+    side the swing foot is on (never under or across the stance foot).
+
+    Attributes:
+        enabled: adapt the steps (default off: the footprints and times are the plan's).
+        step_length_forward: [m], > 0.
+        step_length_backward: [m], >= 0.
+        width_min: [m], > 0. width_max: [m], >= width_min.
+        swing_time_min: shortest swing, lift-off to touch-down [s].
+        swing_speed_max: largest mean horizontal speed of the swing sole over the rest
+            of its swing, per axis [m/s].
+        freeze: no change in the last ``freeze`` of a swing [s] (the sole comes down).
+        period: the adapter runs every ``period`` [s] (a whole number of ticks).
+        ankle_share: fraction of the sole's half-size (less the ZMP margin) the adapter
+            leaves to the ankle: while the end-of-step ZMP offset that brings the DCM
+            onto the plan fits in it, nothing moves.
+        weight_step: cost of moving the footprint from its nominal place [1/m^2].
+        weight_time: cost of changing tau = e^(w T_left) from its nominal value [1].
+        weight_offset: cost of a DCM offset at touch-down other than the plan's [1/m^2].
+    """
+
+    enabled: bool = False
+    step_length_forward: float = 0.5
+    step_length_backward: float = 0.25
+    width_min: float = 0.15
+    width_max: float = 0.38
+    swing_time_min: float = 0.2
+    swing_speed_max: float = 1.5
+    freeze: float = 0.05
+    period: float = 0.01
+    ankle_share: float = 0.6
+    weight_step: float = 1.0
+    weight_time: float = 0.01
+    weight_offset: float = 10.0
+
+    def period_ticks(self, dt: float) -> int:
+        """``period`` in whole ticks of ``dt`` [s]."""
+        return max(int(round(self.period / dt)), 1)
+
+
+#: Numeric keys: (low, high, strict_low, unit).
+_BOUNDS = {
+    "step_length_forward": (0.0, LEG_SPAN, True, "m"),
+    "step_length_backward": (0.0, LEG_SPAN, False, "m"),
+    "width_min": (0.0, LEG_SPAN, True, "m"),
+    "width_max": (0.0, LEG_SPAN, True, "m"),
+    "swing_time_min": (0.0, 10.0, True, "s"),
+    "swing_speed_max": (0.0, 100.0, True, "m/s"),
+    "freeze": (0.0, 10.0, False, "s"),
+    "period": (0.0, 1.0, True, "s"),
+    "ankle_share": (0.0, 1.0, False, ""),
+    "weight_step": (0.0, 1e6, True, "1/m^2"),
+    "weight_time": (0.0, 1e6, True, ""),
+    "weight_offset": (0.0, 1e6, True, "1/m^2"),
+}
+
+
+def parse_stepping(reader, dt: float) -> SteppingSpec:
+    """The ``[stepping]`` table from a scenario's ``_Reader`` of it.
+
+    Args:
+        reader: the scenario reader of the table (``top.sub("stepping")``).
+        dt: the tick [s] (the period must be a whole number of ticks).
+
+    Raises:
+        ScenarioError: a wrong type or value or an unknown key; the message names the
+            file, the key and the value.
+    """
+    d = SteppingSpec()
+    enabled = reader.boolean("enabled", d.enabled)
+    values = {}
+    for name, (low, high, strict, unit) in _BOUNDS.items():
+        values[name] = reader.number(
+            name, getattr(d, name), low=low, strict_low=strict, high=high, unit=unit
+        )
+    reader.done()
+    if values["width_max"] < values["width_min"]:
+        raise ScenarioError(
+            reader.path,
+            "stepping.width_max",
+            f"must be >= stepping.width_min = {values['width_min']:g} m "
+            f"(got {values['width_max']:g})",
+        )
+    ticks = values["period"] / dt
+    if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
+        raise ScenarioError(
+            reader.path,
+            "stepping.period",
+            f"must be a whole number (>= 1) of ticks of sim.dt = {dt:g} s (got {values['period']:g})",
+        )
+    return SteppingSpec(enabled=enabled, **values)
+
+
+def stepping_resolved(spec: SteppingSpec) -> dict:
+    """The settings as a plain dictionary (the results JSON's ``stepping`` object)."""
+    return asdict(spec)

@@ -1,0 +1,219 @@
+"""The loop's step-adjustment stage: between the support phase and the targets, it runs
+the adapter and swaps the plan (docs/stepping.md).
+
+Per tick, in single support of a step k that has a next footprint (k + 1 < n), every
+``[stepping] period``, until ``freeze`` before the touch-down:
+
+1. The ankle first. The end-of-step ZMP offset that brings the measured DCM onto the
+   current plan at the touch-down, d = tau/(tau - 1) (xi - xi_ref(t)) (eq. 15), is
+   compared with ``ankle_share`` of the sole's half-size (less the ZMP margin): if it
+   fits, the ankle suffices and nothing moves.
+2. Otherwise the adapter (:class:`~.adapter.StepAdapter`) decides footprint k+1 and
+   the touch-down time, assuming the CoP held at the stance footprint plus d clipped
+   to that share, against the step's nominal footprint, time and DCM offset (those of
+   the plan when the step's single support began).
+3. If the decision moves the footprint more than 1 mm or the touch-down by a tick, the
+   plan is re-made (:func:`~.replan.adapted_plan`) and the swing re-aimed
+   (:class:`~biped_dcm.swing.RetargetedSwing`); the new plan is returned for the loop,
+   the controllers and the backend to use from this tick on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from biped_dcm.gait import gait_schedule
+from biped_dcm.planner import DcmPlan
+from biped_dcm.stepping.adapter import StepAdapter, StepDecision, StepProblem
+from biped_dcm.stepping.replan import adapted_plan, lateral_side
+from biped_dcm.stepping.settings import SteppingSpec
+from biped_dcm.swing import RetargetedSwing, SwingTrajectory
+
+#: A decision re-makes the plan only if it moves the footprint more than this [m].
+MOVE_TOLERANCE = 1e-3
+#: The swing's horizontal motion ends at this fraction of it (as the robot's targets).
+HORIZONTAL_FRACTION = 0.85
+
+
+class SteppingStage:
+    """Runs the adapter on the measured DCM and keeps the current plan.
+
+    Args:
+        spec: the ``[stepping]`` settings.
+        plan: the scenario's plan (the nominal one).
+        dt: tick [s].
+        sole: sole length and width [m].
+        zmp_margin: the controller's ZMP margin inside the sole [m].
+        stance_width: lateral distance of the feet side by side [m] (the first swing
+            starts beside footprint 0).
+        clearance: swing apex above the ground [m].
+
+    Attributes:
+        plan: the current plan.
+        nominal: the scenario's plan.
+        swing: the current step's swing sole path (re-aimed on adaptation), or None.
+        decisions: ``(t, step, footprint (2,), t_touchdown)`` of every re-plan.
+        last: the last decision and its problem (for the recording), or None.
+        solves: adapter solves; failures: solves quadprog found infeasible (the plan
+            was kept); solve_time: wall time in the adapter and re-plans [s].
+    """
+
+    def __init__(
+        self,
+        spec: SteppingSpec,
+        plan: DcmPlan,
+        dt: float,
+        sole: tuple[float, float],
+        zmp_margin: float,
+        stance_width: float,
+        clearance: float,
+    ) -> None:
+        self.spec = spec
+        self.adapter = StepAdapter(spec, plan.omega)
+        self.plan = plan
+        self.nominal = plan
+        self.dt = dt
+        self.period = spec.period_ticks(dt)
+        half = 0.5 * np.asarray(sole, dtype=float) - zmp_margin
+        self.ankle = spec.ankle_share * np.maximum(half, 0.0)
+        self.stance_width = stance_width
+        self.clearance = clearance
+        self.swing: SwingTrajectory | RetargetedSwing | None = None
+        self.decisions: list[tuple[float, int, np.ndarray, float]] = []
+        self.last: tuple[StepProblem, StepDecision] | None = None
+        self.solves = 0
+        self.failures = 0
+        self.solve_time = 0.0
+        self._step = -1
+        self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
+
+    def _begin(self, k: int) -> None:
+        """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
+        plan = self.plan
+        u = np.array(plan.footsteps[k + 1])
+        b = plan.dcm_at_step_start[k + 1] - u
+        contacts = gait_schedule(plan, self.stance_width).steps[k]
+        self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
+        start = np.array([*contacts.swing_from, 0.0])
+        self.swing = SwingTrajectory(
+            start,
+            np.array([*u, 0.0]),
+            contacts.t_liftoff,
+            contacts.t_touchdown - contacts.t_liftoff,
+            self.clearance,
+            HORIZONTAL_FRACTION,
+        )
+        self._step = k
+        self.last = None
+
+    def update(self, tick: int, t: float, dcm: np.ndarray) -> DcmPlan | None:
+        """The new plan if this tick's decision re-made it, else None."""
+        plan = self.plan
+        if t >= plan.t_end:
+            return None
+        k = plan.step_index(t)
+        if k + 1 >= plan.n_steps or plan.phase(t) != "single":
+            return None
+        if k != self._step:
+            self._begin(k)
+        if tick % self.period:
+            return None
+        spec, w = self.spec, plan.omega
+        t_td = plan.step_end(k)
+        left = t_td - t
+        if left <= spec.freeze:
+            return None
+        c0 = time.perf_counter()
+        try:
+            return self._decide(tick, t, k, left, np.asarray(dcm, dtype=float), w)
+        finally:
+            self.solve_time += time.perf_counter() - c0
+
+    def _decide(self, tick, t, k, left, dcm, w) -> DcmPlan | None:
+        plan, spec = self.plan, self.spec
+        stance = plan.footsteps[k]
+        tau = math.exp(w * left)
+        d = tau / (tau - 1.0) * (dcm - plan.dcm(t))
+        if abs(d[0]) <= self.ankle[0] and abs(d[1]) <= self.ankle[1]:
+            return None
+        u_nom, b_nom, t_td_nom, liftoff = self._nominal
+        problem = StepProblem(
+            stance=stance,
+            side=lateral_side(plan.footsteps, k),
+            dcm=dcm,
+            cop=stance + np.clip(d, -self.ankle, self.ankle),
+            swing=self.swing.sample(t).position[:2],
+            footprint_nominal=u_nom,
+            offset_nominal=b_nom,
+            time_nominal=t_td_nom - t,
+            time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
+            time_max=t_td_nom - t,
+        )
+        self.solves += 1
+        try:
+            decision = self.adapter.solve(problem)
+        except ValueError:
+            self.failures += 1
+            return None
+        self.last = (problem, decision)
+        dt = self.dt
+        t_new = max(round((t + decision.time_left) / dt), tick + 1) * dt
+        u = decision.footprint
+        moved = float(np.hypot(*(u - plan.footsteps[k + 1])))
+        if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt:
+            return None
+        new = adapted_plan(plan, k, u, t_new, spec)
+        self.swing = RetargetedSwing(self.swing, t, np.array([u[0], u[1], 0.0]), t_new)
+        self.plan = new
+        self.decisions.append((t, k, u.copy(), t_new))
+        return new
+
+    def describe_last(self) -> str:
+        """One line for the recording's events: the last re-plan."""
+        t, k, u, t_td = self.decisions[-1]
+        return (
+            f"step adjustment: footprint {k + 1} to ({u[0]:.3f}, {u[1]:.3f}) m, "
+            f"touch-down at {t_td:.3f} s"
+        )
+
+    def register_channels(self, rec) -> None:
+        """The recording's step-adjustment drawings (docs/stepping.md): every footprint
+        of the current plan, the swing sole's (re-aimed) path, the step box the adapter
+        used (its capture region) and its predicted DCM at touch-down."""
+        n = self.plan.n_steps
+        self._rows = {
+            "footprints": rec.channel("world/stepping/footprints", 3 * n, "points3d", every=10),
+            "swing": rec.channel("world/stepping/swing", 3, "points3d", every=10),
+            "region": rec.channel("world/stepping/region", 12, "strip3d", every=10),
+            "dcm": rec.channel("world/stepping/touchdown_dcm", 3, "points3d", every=10),
+        }
+
+    def record(self, tick: int) -> None:
+        """Fill this tick's rows (every 10th)."""
+        rows = getattr(self, "_rows", None)
+        if rows is None or tick % 10:
+            return
+        fp = self.plan.footsteps
+        rows["footprints"][tick] = np.column_stack([fp, np.full(len(fp), 0.003)]).ravel()
+        if self.swing is not None:
+            rows["swing"][tick] = self.swing.sample(tick * self.dt).position
+        if self.last is not None:
+            problem, decision = self.last
+            low, high = self.adapter.box(problem.stance, problem.side)
+            corners = [(low[0], low[1]), (high[0], low[1]), (high[0], high[1]), (low[0], high[1])]
+            rows["region"][tick] = np.array([[x, y, 0.004] for x, y in corners]).ravel()
+            rows["dcm"][tick, :2] = decision.footprint + decision.offset
+            rows["dcm"][tick, 2] = 0.005
+
+    def metrics(self) -> dict:
+        """``step_adjustment_max`` [m]: the largest distance of a footprint of the final
+        plan from the nominal one; with the adapter's solve and failure counts."""
+        moved = np.hypot(*(self.plan.footsteps - self.nominal.footsteps).T)
+        return {
+            "step_adjustment_max": float(moved.max()),
+            "stepping_solves": self.solves,
+            "stepping_failures": self.failures,
+        }

@@ -1,0 +1,243 @@
+"""Tests of biped_dcm.stepping: the adapter's QP against its closed form, its limits,
+the re-made plan against the backward recursion, the re-aimed swing, and the point
+mass stepping out of pushes its ankle cannot catch."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from biped_dcm.loop import n_ticks_for, run_scenario
+from biped_dcm.planner import DcmPlan
+from biped_dcm.recording.null import NullRecorder
+from biped_dcm.results import evaluate, summarize
+from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
+from biped_dcm.stepping.adapter import StepAdapter, StepProblem
+from biped_dcm.stepping.replan import adapted_plan, shifted_footprints
+from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
+from biped_dcm.swing import RetargetedSwing, SwingTrajectory
+
+OMEGA = 4.149
+SECTION4 = np.array([(0.0, 0.0), (0.3, 0.3), (0.6, 0.0), (0.9, 0.3), (1.2, 0.0)])
+ON = SteppingSpec(enabled=True)
+
+
+def _problem(rng, **over) -> StepProblem:
+    stance = np.array([0.3, 0.3])
+    t_nom = rng.uniform(0.2, 0.7)
+    values = dict(
+        stance=stance,
+        side=-1.0,
+        dcm=stance + rng.uniform([-0.05, -0.15], [0.25, 0.05]),
+        cop=stance + rng.uniform(-0.03, 0.03, 2),
+        swing=np.array([0.0, 0.0]) + rng.uniform(0.0, 0.4, 2) * [1.0, 0.0],
+        footprint_nominal=np.array([0.6, 0.0]),
+        offset_nominal=np.array([-0.03, 0.04]) + rng.uniform(-0.02, 0.02, 2),
+        time_nominal=t_nom,
+        time_min=rng.uniform(0.02, t_nom),
+        time_max=t_nom,
+    )
+    values.update(over)
+    return StepProblem(**values)
+
+
+def _closed_form(spec: SteppingSpec, p: StepProblem) -> np.ndarray:
+    """The equality-constrained QP in its five variables (u, tau, b), solved from its
+    KKT system: min w_u |u - u_n|^2 + w_t (tau - tau_n)^2 + w_b |b - b_n|^2 subject to
+    u + b - tau (xi - c) = c. Returns (u_x, u_y, tau, b_x, b_y)."""
+    e = p.dcm - p.cop
+    H = np.diag([spec.weight_step] * 2 + [spec.weight_time] + [spec.weight_offset] * 2)
+    g = np.concatenate(
+        [
+            spec.weight_step * p.footprint_nominal,
+            [spec.weight_time * math.exp(OMEGA * p.time_nominal)],
+            spec.weight_offset * p.offset_nominal,
+        ]
+    )
+    A = np.array([[1.0, 0.0, -e[0], 1.0, 0.0], [0.0, 1.0, -e[1], 0.0, 1.0]])
+    K = np.block([[H, A.T], [A, np.zeros((2, 2))]])
+    return np.linalg.solve(K, np.concatenate([g, p.cop]))[:5]
+
+
+def test_qp_equals_its_closed_form_where_no_constraint_is_active():
+    """With limits far away the QP's answer is the KKT solution of the 5-variable
+    problem (independent of the adapter's elimination of b); the case is checked to
+    have no constraint active."""
+    wide = SteppingSpec(
+        enabled=True,
+        step_length_forward=LEG_SPAN,
+        step_length_backward=LEG_SPAN,
+        width_min=1e-3,
+        width_max=LEG_SPAN,
+        swing_speed_max=100.0,
+    )
+    adapter = StepAdapter(wide, OMEGA)
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(50):
+        p = _problem(rng, time_min=0.01, time_max=2.0, swing=np.array([0.6, 0.0]))
+        x = _closed_form(wide, p)
+        low, high = adapter.box(p.stance, p.side)
+        tau_lo, tau_hi = adapter.tau_bounds(p.time_min, p.time_max)
+        inside = np.all(x[:2] > low + 1e-6) and np.all(x[:2] < high - 1e-6)
+        if not (inside and tau_lo * 1.001 < x[2] < tau_hi * 0.999):
+            continue
+        d = adapter.solve(p)
+        np.testing.assert_allclose(d.footprint, x[:2], atol=1e-9)
+        np.testing.assert_allclose(d.tau, x[2], rtol=1e-9)
+        np.testing.assert_allclose(d.offset, x[3:], atol=1e-9)
+        checked += 1
+    assert checked >= 20
+
+
+def test_limits_never_violated_on_random_problems():
+    """Step box, width (never across the stance foot), shortest and longest time, and
+    the true (not linearised) swing speed bound hold on every solved random case; the
+    touch-down condition (1) holds."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(500):
+        side = rng.choice([-1.0, 1.0])
+        p = _problem(rng, side=side)
+        p = dataclasses.replace(
+            p,
+            footprint_nominal=p.stance + [0.3, side * 0.3],
+            swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
+            dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
+        )
+        try:
+            d = adapter.solve(p)
+        except ValueError:
+            continue
+        solved += 1
+        u = d.footprint - p.stance
+        tol = 1e-9
+        assert -ON.step_length_backward - tol <= u[0] <= ON.step_length_forward + tol
+        assert ON.width_min - tol <= side * u[1] <= ON.width_max + tol
+        assert p.time_min - 1e-9 <= d.time_left <= p.time_max + 1e-9
+        reach = ON.swing_speed_max * d.time_left
+        assert np.all(np.abs(d.footprint - p.swing) <= reach + 1e-9)
+        np.testing.assert_allclose(
+            d.footprint + d.offset, p.cop + d.tau * (p.dcm - p.cop), atol=1e-12
+        )
+    assert solved >= 400
+
+
+def _recursion(footsteps, times, w, xi_end):
+    """Eq. 12 by hand for single support: xi_k = p_k + e^(-w T_k) (xi_{k+1} - p_k)."""
+    xi = [np.asarray(xi_end, dtype=float)]
+    for p, T in zip(footsteps[::-1], times[::-1], strict=True):
+        xi.append(p + math.exp(-w * T) * (xi[-1] - p))
+    return np.array(xi[::-1])
+
+
+def test_replanned_plan_follows_the_backward_recursion():
+    """The re-made plan's DCM at every step start is eq. 12 over its new footprints and
+    step times; the footprints after the adapted one shift and the last stays; the
+    times of the other steps are kept."""
+    plan = DcmPlan(SECTION4, 1.0, OMEGA)
+    new = adapted_plan(plan, 1, np.array([0.75, 0.05]), 1.62, ON)
+    assert new.step_times.tolist() == pytest.approx([1.0, 0.62, 1.0, 1.0, 1.0])
+    np.testing.assert_allclose(new.footsteps[:2], SECTION4[:2])
+    np.testing.assert_allclose(new.footsteps[2], [0.75, 0.05])
+    np.testing.assert_allclose(new.footsteps[-1], SECTION4[-1])
+    np.testing.assert_allclose(new.footsteps[3], SECTION4[3] + 0.5 * np.array([0.15, 0.05]))
+    xi = _recursion(new.footsteps, new.step_times, OMEGA, new.footsteps[-1])
+    np.testing.assert_allclose(new.dcm_at_step_start, xi, atol=1e-12)
+    assert new.step_start(2) == pytest.approx(1.62)
+    # Mid-step the in-step DCM (eq. 14) continues it.
+    t = 1.3
+    np.testing.assert_allclose(
+        new.dcm(t), new.footsteps[1] + math.exp(OMEGA * (t - 1.0)) * (xi[1] - new.footsteps[1])
+    )
+
+
+def test_shifted_footprints_stay_inside_the_step_limits():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        u = SECTION4[1] + [rng.uniform(-0.25, 0.5), -rng.uniform(0.15, 0.38)]
+        fp = shifted_footprints(SECTION4, 1, u, ON)
+        for j in range(3, len(fp)):
+            step = fp[j] - fp[j - 1]
+            assert -ON.step_length_backward - 1e-12 <= step[0] <= ON.step_length_forward + 1e-12
+            assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
+
+
+def test_leg_span_is_the_plan_bound():
+    assert LEG_SPAN == ROBOT_MAX_STEP
+
+
+def test_retargeted_swing_is_smooth_and_lands_on_the_new_footprint():
+    first = SwingTrajectory(np.zeros(3), np.array([0.6, 0.0, 0.0]), 1.2, 0.8, 0.05, 0.85)
+    t_now = 1.5
+    new = RetargetedSwing(first, t_now, np.array([0.8, 0.1, 0.0]), 1.85)
+    a, b = first.sample(t_now), new.sample(t_now)
+    np.testing.assert_allclose(b.position, a.position, atol=1e-12)
+    np.testing.assert_allclose(b.velocity, a.velocity, atol=1e-12)
+    np.testing.assert_allclose(new.sample(1.85 - 1e-9).position, [0.8, 0.1, 0.0], atol=1e-6)
+    ts = np.linspace(t_now, 1.85, 400)
+    z = np.array([new.sample(t).position[2] for t in ts])
+    assert z.min() >= -1e-9
+    assert z.max() == pytest.approx(first.apex_height, abs=2e-3)
+    # Finite differences of the position match the reported velocity.
+    h = 1e-6
+    for t in (1.55, 1.7, 1.8):
+        fd = (new.sample(t + h).position - new.sample(t - h).position) / (2 * h)
+        np.testing.assert_allclose(fd, new.sample(t).velocity, atol=1e-5)
+
+
+LIP_WALK = """
+name = "lip_step"
+backend = "lip"
+[model]
+com_height = 0.57
+[plan]
+footsteps = [[0.0, 0.0], [0.3, 0.3], [0.6, 0.0], [0.9, 0.3], [1.2, 0.0]]
+step_time = 1.0
+double_support = 0.2
+[controller]
+kind = "{kind}"
+clamp_zmp = true
+[stepping]
+enabled = {enabled}
+"""
+
+
+def _lip_run(kind: str, impulse: float, angle: float, start: float, enabled: bool):
+    sc = parse_scenario(
+        __import__("tomllib").loads(LIP_WALK.format(kind=kind, enabled=str(enabled).lower()))
+    )
+    a = math.radians(angle)
+    push = PushSpec(start, 0.1, (10 * impulse * math.cos(a), 10 * impulse * math.sin(a)))
+    sc = dataclasses.replace(sc, pushes=(push,))
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
+    return log, evaluate(summarize(log), log)
+
+
+@pytest.mark.parametrize("kind", ["end_of_step", "tracking"])
+@pytest.mark.parametrize("start", [1.4, 1.7])
+@pytest.mark.parametrize("angle", [0.0, 90.0, 180.0, 270.0])
+def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm(kind, start, angle):
+    log, result = _lip_run(kind, 2.0, angle, start, True)
+    assert not log.fell
+    assert result["metrics"]["step_adjustment_max"] <= 0.02
+    assert result["pushes"][0]["recovered_at"] is not None
+
+
+@pytest.mark.parametrize("kind", ["end_of_step", "tracking"])
+def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind):
+    """15 N s forward at 40 % of the second step: a fall with the plan's footprints, a
+    recovery with step adjustment, ending at the plan's last footprint."""
+    log, _ = _lip_run(kind, 15.0, 0.0, 1.4, False)
+    assert log.fell
+    log, result = _lip_run(kind, 15.0, 0.0, 1.4, True)
+    assert not log.fell
+    assert result["pushes"][0]["recovered_at"] is not None
+    assert result["metrics"]["step_adjustment_max"] > 0.05
+    np.testing.assert_allclose(log.plan.footsteps[-1], SECTION4[-1])
+    assert log.plan.step_times[1] < 1.0
+    assert result["metrics"]["dcm_error_final"] < 0.01
