@@ -19,6 +19,7 @@ from biped_dcm.loop import RunLog
 from biped_dcm.pushes import PushSchedule
 from biped_dcm.scenario import EXPECT_THRESHOLDS, RecoverySpec
 from biped_dcm.sensing.settings import sensing_resolved
+from biped_dcm.stepping.settings import stepping_resolved
 
 #: A push counts as recovered once the DCM error is back under this [m] (the default of
 #: ``recovery.dcm_error``).
@@ -94,6 +95,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
     err_vec = log.dcm_measured[:n] - log.dcm_planned[:n]
     err = np.hypot(err_vec[:, 0], err_vec[:, 1]) if n else np.zeros(0)
 
+    nominal = log.plan_nominal or plan
     steps = []
     for k in range(plan.n_steps):
         t0, t1 = plan.step_start(k), plan.step_end(k)
@@ -104,6 +106,9 @@ def summarize(log: RunLog) -> dict[str, Any]:
                 "index": k,
                 "t_start": t0,
                 "t_end": t1,
+                "t_end_planned": nominal.step_end(k),
+                "footprint": _vec(nominal.footsteps[k]),
+                "footprint_adapted": _vec(plan.footsteps[k]),
                 "zmp_planned": _vec(plan.footsteps[k]),
                 "dcm_end_planned": _vec(plan.dcm_at_step_start[k + 1]),
                 "dcm_end_measured": _vec(measured),
@@ -164,6 +169,8 @@ def summarize(log: RunLog) -> dict[str, Any]:
             for p in pushes
         ]
         metrics["recovery_time_max"] = None if None in waits else max(waits)
+    moved = np.hypot(*(plan.footsteps - nominal.footsteps).T)
+    metrics["step_adjustment_max"] = float(moved.max())
     metrics.update(log.extra)
 
     sim_time = n * dt
@@ -187,6 +194,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "pushes": pushes,
         "metrics": metrics,
         "sensing": sensing_resolved(sc.sensing, dt) if log.backend == "mujoco" else None,
+        "stepping": stepping_resolved(sc.stepping),
         "expect": {"outcome": sc.expect.outcome, **sc.expect.thresholds},
         "failures": [],
     }

@@ -33,6 +33,8 @@ EXPECT_THRESHOLDS = {
     "foot_tilt_max": "largest tilt of a loaded sole from level [rad], at most",
     "swing_contact_impulse": "largest ground impulse on a foot in one swing [N s], at most",
     "torque_limit_ratio_max": "largest |joint torque asked| / motor limit, at most",
+    "step_adjustment_max": "largest distance of a footprint from where the plan had it [m], "
+    "at most",
 }
 
 

@@ -157,6 +157,21 @@ KNOWN = {
     "robot": ["stance_width", "swing_clearance", "weight_shift", "kp", "kd", "multibody_offset"],
     "expect": ["outcome", "dcm_error_max", "dcm_error_final", "recovery_time_max"],
     "push": ["start", "duration", "force", "body", "point"],
+    "stepping": [
+        "enabled",
+        "step_length_forward",
+        "step_length_backward",
+        "width_min",
+        "width_max",
+        "swing_time_min",
+        "swing_speed_max",
+        "freeze",
+        "period",
+        "ankle_share",
+        "weight_step",
+        "weight_time",
+        "weight_offset",
+    ],
 }
 
 
@@ -188,6 +203,19 @@ EDGES = {
     ("push", "duration"): [1e-300, 1e-9, 1000.0],
     ("push", "force"): [[1e4, -1e4], [-1e4, 0.0], [0.0, 0.0]],
     ("push", "point"): [[10.0, -10.0, 10.0]],
+    ("stepping", "enabled"): [True, False],
+    ("stepping", "step_length_forward"): [1e-300, 0.6],
+    ("stepping", "step_length_backward"): [0.0, 0.6],
+    ("stepping", "width_min"): [1e-300, 0.38],
+    ("stepping", "width_max"): [0.15, 0.6],
+    ("stepping", "swing_time_min"): [1e-300, 10.0],
+    ("stepping", "swing_speed_max"): [0.01, 100.0],
+    ("stepping", "freeze"): [0.0, 10.0],
+    ("stepping", "period"): [0.001, 1.0],
+    ("stepping", "ankle_share"): [0.0, 1.0],
+    ("stepping", "weight_step"): [1e-6, 1e6],
+    ("stepping", "weight_time"): [1e-6, 1e6],
+    ("stepping", "weight_offset"): [1e-6, 1e6],
 }
 
 

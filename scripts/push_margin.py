@@ -12,9 +12,14 @@ taking over 1 N s from the ground; see ``[recovery]`` in scenarios/README.md). B
 the robot's it prints the point mass's (LIP backend) margins under the same
 controllers, ZMP clamp and push. Runs in parallel over the cores.
 
+``--stepping on`` runs the same with step adjustment (``[stepping] enabled``, its
+defaults; the point mass only for now), ``--stepping both`` with and without side by
+side; ``--starts`` pushes at other moments (1.4 and 1.7 s are 40 % and 70 % of the
+second step).
+
     python scripts/push_margin.py [--jobs N] [--tolerance 0.25] [--max-impulse 20]
         [--controllers end_of_step tracking] [--directions forward ...]
-        [--backends mujoco lip]
+        [--backends mujoco lip] [--stepping off|on|both] [--starts 1.55 ...]
 
 Every figure printed comes from a simulation run; nothing is extrapolated.
 """
@@ -32,6 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "push_forward_tracking.toml"
 #: Direction name -> push direction [deg] (0 = +x forward, 90 = +y left).
 DIRECTIONS = {"forward": 0.0, "backward": 180.0, "left": 90.0, "right": 270.0}
+#: On the second step the stance foot is the left one: a push to the left is outward
+#: (towards the stance side), one to the right inward (towards the swing side).
 CONTROLLERS = ("end_of_step", "tracking")
 BACKENDS = ("mujoco", "lip")
 START = 1.55  # [s]
@@ -51,7 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
     ap.add_argument("--directions", nargs="+", choices=list(DIRECTIONS), default=list(DIRECTIONS))
     ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    ap.add_argument("--stepping", choices=("off", "on", "both"), default="off")
+    ap.add_argument("--starts", nargs="+", type=float, default=[START], help="push starts [s]")
     args = ap.parse_args(argv)
+    modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
     from biped_dcm.scenario import load_scenario
     from biped_dcm.sweep import Case, SweepSettings, bisect_case
@@ -64,36 +74,51 @@ def main(argv: list[str] | None = None) -> int:
         resolution=args.tolerance,
     )
     base = load_scenario(BASE)
+    ss_start = base.plan.step_time + base.plan.double_support  # second step's single support
+    ss_len = base.plan.step_time - base.plan.double_support
+    columns = [(b, m) for b in args.backends for m in modes if not (m and b == "mujoco")]
     keys, calls = [], []
     for k in args.controllers:
         for d in args.directions:
-            for b in args.backends:
-                sc = dataclasses.replace(base.with_controller(k), backend=b)
-                keys.append((k, d, b))
-                calls.append((sc, settings, Case(DIRECTIONS[d], 0.4375, START, DURATION)))
+            for start in args.starts:
+                for b, m in columns:
+                    sc = dataclasses.replace(base.with_controller(k), backend=b)
+                    sc = dataclasses.replace(
+                        sc, stepping=dataclasses.replace(sc.stepping, enabled=m)
+                    )
+                    phase = (start - ss_start) / ss_len
+                    keys.append((k, d, start, b, m))
+                    calls.append((sc, settings, Case(DIRECTIONS[d], phase, start, DURATION)))
     t0 = time.perf_counter()
     stack = "mujoco" if "mujoco" in args.backends else "lip"
     with ProcessEngine(min(args.jobs, len(calls)), stack) as engine:
         results = {keys[i]: row for i, row in engine.map_unordered(bisect_case, calls)}
+    if any(modes) and "mujoco" in args.backends:
+        print("(the robot does not step yet: its margins are without step adjustment only)")
+    names = [f"{b}{' stepping' if m else ''}" for b, m in columns]
     print(
-        f"0.1 s push at t = {START} s, single support of step 2; survived = no fall and "
+        "0.1 s push in the second step of the section-4 walk; survived = no fall and "
         f"recovered; impulses in N s\n"
         f"{'controller':<12} {'direction':<9} "
-        + " ".join(f"{b + ' survived':>16} {'not at':>7}" for b in args.backends)
-        + "  why the smallest push not survived was not"
+        + " ".join(f"{n + ' survived':>25} {'not at':>7}" for n in names)
+        + f" {'start':>6}  why the smallest push not survived was not"
     )
     for k in args.controllers:
         for d in args.directions:
-            cells, whys = [], []
-            for b in args.backends:
-                row = results[(k, d, b)]
-                hi = row["impulse_fail"]
-                cells.append(
-                    f"{row['impulse_max']:>16.2f} "
-                    + (f"{hi:>7.2f}" if hi is not None else "      -")
+            for start in args.starts:
+                cells, whys = [], []
+                for (b, m), name in zip(columns, names, strict=True):
+                    row = results[(k, d, start, b, m)]
+                    hi = row["impulse_fail"]
+                    cells.append(
+                        f"{row['impulse_max']:>25.2f} "
+                        + (f"{hi:>7.2f}" if hi is not None else "      -")
+                    )
+                    whys.append(f"{name}: {row['reason_fail'] or 'survived every push tried'}")
+                print(
+                    f"{k:<12} {d:<9} " + " ".join(cells) + f" {start:>6.2f}  " + "; ".join(whys),
+                    flush=True,
                 )
-                whys.append(f"{b}: {row['reason_fail'] or 'survived every push tried'}")
-            print(f"{k:<12} {d:<9} " + " ".join(cells) + "  " + "; ".join(whys), flush=True)
     if "mujoco" in args.backends:
         print(
             "\nrobot, whole run at the largest push survived: stance slip max [mm], "
@@ -101,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         for k in args.controllers:
             for d in args.directions:
-                m = results[(k, d, "mujoco")]["metrics_max"]
+                m = results[(k, d, args.starts[0], "mujoco", False)]["metrics_max"]
                 if m:
                     print(
                         f"{k:<12} {d:<9} {1000 * m['stance_slip_max']:>6.1f} "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -208,9 +209,7 @@ enabled = {enabled}
 
 
 def _lip_run(kind: str, impulse: float, angle: float, start: float, enabled: bool):
-    sc = parse_scenario(
-        __import__("tomllib").loads(LIP_WALK.format(kind=kind, enabled=str(enabled).lower()))
-    )
+    sc = parse_scenario(tomllib.loads(LIP_WALK.format(kind=kind, enabled=str(enabled).lower())))
     a = math.radians(angle)
     push = PushSpec(start, 0.1, (10 * impulse * math.cos(a), 10 * impulse * math.sin(a)))
     sc = dataclasses.replace(sc, pushes=(push,))

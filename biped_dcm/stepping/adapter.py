@@ -17,10 +17,12 @@ subject to (1) and to the leg's limits: u in the step box (length forward / back
 width min / max to the swing side of the stance foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
 swing sole's speed: |u_i - s_i| <= v_max T_left per axis, s the sole's position now.
-With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord
-between the tau bounds, which lies below it, so the linear bound it imposes is never
-looser than the true one. b is eliminated with (1): the QP has three variables
-(u_x, u_y, tau), box and four speed rows, solved by quadprog (microseconds).
+With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord,
+which lies below it, so the linear bound it imposes is never looser than the true one.
+To keep the chord close, the range of T_left is cut into :data:`TIME_PIECES` equal
+intervals, one QP is solved with tau restricted to each, and the cheapest answer wins.
+b is eliminated with (1): each QP has three variables (u_x, u_y, tau), box and four
+speed rows, solved by quadprog (microseconds).
 
 How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
 not every tick: the measured DCM changes little in 10 ms outside a push (under a
@@ -38,6 +40,10 @@ import numpy as np
 import quadprog
 
 from biped_dcm.stepping.settings import SteppingSpec
+
+#: The time left is split into this many equal intervals, one QP on each (the speed
+#: bound's chord is then close to the curve), and the cheapest answer taken.
+TIME_PIECES = 4
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,30 @@ class StepAdapter:
         lo = min(time_min, time_max)
         return math.exp(w * lo), math.exp(w * time_max)
 
+    def _constraints(self, low, high, swing, t_a: float, t_b: float):
+        """``(C, rhs)`` of C' x >= rhs: the step box, tau in [e^(w t_a), e^(w t_b)], and the
+        swing speed bound through the chord of T_left(tau) over that interval."""
+        w, v = self.omega, self.spec.swing_speed_max
+        tau_a, tau_b = math.exp(w * t_a), math.exp(w * t_b)
+        rows = [
+            ([1.0, 0.0, 0.0], low[0]),
+            ([-1.0, 0.0, 0.0], -high[0]),
+            ([0.0, 1.0, 0.0], low[1]),
+            ([0.0, -1.0, 0.0], -high[1]),
+            ([0.0, 0.0, 1.0], tau_a),
+            ([0.0, 0.0, -1.0], -tau_b),
+        ]
+        k = (t_b - t_a) / (tau_b - tau_a) if tau_b > tau_a else 0.0  # chord slope [s]
+        reach = v * (t_a - k * tau_a)
+        sw = np.asarray(swing, dtype=float)
+        # |u_i - s_i| <= v (t_a + k (tau - tau_a)), per axis.
+        rows.append(([-1.0, 0.0, v * k], -sw[0] - reach))
+        rows.append(([1.0, 0.0, v * k], sw[0] - reach))
+        rows.append(([0.0, -1.0, v * k], -sw[1] - reach))
+        rows.append(([0.0, 1.0, v * k], sw[1] - reach))
+        C = np.array([r[0] for r in rows]).T
+        return C, np.array([r[1] for r in rows])
+
     def solve(self, p: StepProblem) -> StepDecision:
         """The decision for ``p``.
 
@@ -138,33 +168,25 @@ class StepAdapter:
         )
         a = np.array([wu * un[0] + wb * r[0], wu * un[1] + wb * r[1], wt * tn - wb * float(e @ r)])
         low, high = self.box(p.stance, p.side)
-        tau_lo, tau_hi = self.tau_bounds(p.time_min, p.time_max)
-        # Rows C' x >= rhs: the box, the tau bounds, then the speed chord per axis.
-        rows = [
-            ([1.0, 0.0, 0.0], low[0]),
-            ([-1.0, 0.0, 0.0], -high[0]),
-            ([0.0, 1.0, 0.0], low[1]),
-            ([0.0, -1.0, 0.0], -high[1]),
-            ([0.0, 0.0, 1.0], tau_lo),
-            ([0.0, 0.0, -1.0], -tau_hi),
-        ]
-        t_lo = math.log(tau_lo) / w
-        if tau_hi > tau_lo:
-            k = (p.time_max - t_lo) / (tau_hi - tau_lo)  # chord slope of T_left(tau) [s]
-        else:
-            k = 0.0
-        v = s.swing_speed_max
-        sw = np.asarray(p.swing, dtype=float)
-        for i in (0, 1):
-            # |u_i - s_i| <= v (t_lo + k (tau - tau_lo)).
-            unit = [0.0, 0.0, 0.0]
-            unit[i] = 1.0
-            reach = v * (t_lo - k * tau_lo)
-            rows.append(([-unit[0], -unit[1], v * k], -sw[i] - reach))
-            rows.append(([unit[0], unit[1], v * k], sw[i] - reach))
-        C = np.array([r_[0] for r_ in rows]).T
-        rhs = np.array([r_[1] for r_ in rows])
-        x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
+        t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
+        best, best_cost = None, math.inf
+        for i in range(TIME_PIECES):
+            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
+            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
+            C, rhs = self._constraints(low, high, p.swing, a_t, b_t)
+            try:
+                x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
+            except ValueError:
+                continue
+            cost = 0.5 * float(x @ G @ x) - float(a @ x)
+            if cost < best_cost:
+                best, best_cost = x, cost
+            if t_hi - t_lo <= 0.0:
+                break
+        if best is None:
+            raise ValueError("step adjustment: the step limits cannot all hold")
+        x = best
+        tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
         u = x[:2].copy()
         tau = float(min(max(x[2], tau_lo), tau_hi))
         return StepDecision(

@@ -70,22 +70,23 @@ _BOUNDS = {
     "width_min": (0.0, LEG_SPAN, True, "m"),
     "width_max": (0.0, LEG_SPAN, True, "m"),
     "swing_time_min": (0.0, 10.0, True, "s"),
-    "swing_speed_max": (0.0, 100.0, True, "m/s"),
+    "swing_speed_max": (0.01, 100.0, False, "m/s"),
     "freeze": (0.0, 10.0, False, "s"),
     "period": (0.0, 1.0, True, "s"),
     "ankle_share": (0.0, 1.0, False, ""),
-    "weight_step": (0.0, 1e6, True, "1/m^2"),
-    "weight_time": (0.0, 1e6, True, ""),
-    "weight_offset": (0.0, 1e6, True, "1/m^2"),
+    "weight_step": (1e-6, 1e6, False, "1/m^2"),
+    "weight_time": (1e-6, 1e6, False, ""),
+    "weight_offset": (1e-6, 1e6, False, "1/m^2"),
 }
 
 
-def parse_stepping(reader, dt: float) -> SteppingSpec:
+def parse_stepping(reader, dt: float, backend: str) -> SteppingSpec:
     """The ``[stepping]`` table from a scenario's ``_Reader`` of it.
 
     Args:
         reader: the scenario reader of the table (``top.sub("stepping")``).
         dt: the tick [s] (the period must be a whole number of ticks).
+        backend: the scenario's backend (the robot does not step yet).
 
     Raises:
         ScenarioError: a wrong type or value or an unknown key; the message names the
@@ -100,18 +101,27 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
         )
     reader.done()
     if values["width_max"] < values["width_min"]:
+        key = "width_max" if "width_max" in reader.given else "width_min"
         raise ScenarioError(
             reader.path,
-            "stepping.width_max",
-            f"must be >= stepping.width_min = {values['width_min']:g} m "
-            f"(got {values['width_max']:g})",
+            f"stepping.{key}",
+            f"width_max must be >= width_min (got width_min = {values['width_min']:g} m, "
+            f"width_max = {values['width_max']:g} m)",
         )
     ticks = values["period"] / dt
     if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
         raise ScenarioError(
             reader.path,
             "stepping.period",
-            f"must be a whole number (>= 1) of ticks of sim.dt = {dt:g} s (got {values['period']:g})",
+            f"must be a whole number (>= 1) of ticks of sim.dt = {dt:g} s "
+            f"(got {values['period']:g})",
+        )
+    if enabled and backend != "lip":
+        raise ScenarioError(
+            reader.path,
+            "stepping.enabled",
+            'step adjustment runs on backend = "lip" only for now; the robot keeps the '
+            "plan's footprints (got enabled = true)",
         )
     return SteppingSpec(enabled=enabled, **values)
 

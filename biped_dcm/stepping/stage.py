@@ -158,6 +158,9 @@ class SteppingStage:
         except ValueError:
             self.failures += 1
             return None
+        if not (np.all(np.isfinite(decision.footprint)) and math.isfinite(decision.time_left)):
+            self.failures += 1
+            return None
         self.last = (problem, decision)
         dt = self.dt
         t_new = max(round((t + decision.time_left) / dt), tick + 1) * dt
@@ -209,11 +212,9 @@ class SteppingStage:
             rows["dcm"][tick, 2] = 0.005
 
     def metrics(self) -> dict:
-        """``step_adjustment_max`` [m]: the largest distance of a footprint of the final
-        plan from the nominal one; with the adapter's solve and failure counts."""
-        moved = np.hypot(*(self.plan.footsteps - self.nominal.footsteps).T)
+        """The adapter's solve and failure counts (``step_adjustment_max`` is the
+        results' own, from the nominal and final plans)."""
         return {
-            "step_adjustment_max": float(moved.max()),
             "stepping_solves": self.solves,
             "stepping_failures": self.failures,
         }
