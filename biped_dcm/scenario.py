@@ -382,7 +382,7 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         raise ScenarioError(path, "robot", 'the [robot] table only applies to backend = "mujoco"')
 
     sensing = parse_sensing(top.sub("sensing"), backend, sim.dt)
-    stepping = parse_stepping(top.sub("stepping"), sim.dt, backend)
+    stepping = parse_stepping(top.sub("stepping"), sim.dt)
 
     v = top.sub("recovery")
     rd = RecoverySpec()

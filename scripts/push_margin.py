@@ -13,8 +13,7 @@ the robot's it prints the point mass's (LIP backend) margins under the same
 controllers, ZMP clamp and push. Runs in parallel over the cores.
 
 ``--stepping on`` runs the same with step adjustment (``[stepping] enabled``, its
-defaults; the point mass only for now), ``--stepping both`` with and without side by
-side; ``--starts`` pushes at other moments (1.4 and 1.7 s are 40 % and 70 % of the
+defaults), ``--stepping both`` with and without side by side; ``--starts`` pushes at other moments (1.4 and 1.7 s are 40 % and 70 % of the
 second step).
 
     python scripts/push_margin.py [--jobs N] [--tolerance 0.25] [--max-impulse 20]
@@ -76,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     base = load_scenario(BASE)
     ss_start = base.plan.step_time + base.plan.double_support  # second step's single support
     ss_len = base.plan.step_time - base.plan.double_support
-    columns = [(b, m) for b in args.backends for m in modes if not (m and b == "mujoco")]
+    columns = [(b, m) for b in args.backends for m in modes]
     keys, calls = [], []
     for k in args.controllers:
         for d in args.directions:
@@ -93,8 +92,6 @@ def main(argv: list[str] | None = None) -> int:
     stack = "mujoco" if "mujoco" in args.backends else "lip"
     with ProcessEngine(min(args.jobs, len(calls)), stack) as engine:
         results = {keys[i]: row for i, row in engine.map_unordered(bisect_case, calls)}
-    if any(modes) and "mujoco" in args.backends:
-        print("(the robot does not step yet: its margins are without step adjustment only)")
     names = [f"{b}{' stepping' if m else ''}" for b, m in columns]
     print(
         "0.1 s push in the second step of the section-4 walk; survived = no fall and "
@@ -126,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         for k in args.controllers:
             for d in args.directions:
-                m = results[(k, d, args.starts[0], "mujoco", False)]["metrics_max"]
+                m = results[(k, d, args.starts[0], "mujoco", modes[-1])]["metrics_max"]
                 if m:
                     print(
                         f"{k:<12} {d:<9} {1000 * m['stance_slip_max']:>6.1f} "

@@ -91,7 +91,7 @@ BAD = [
     ),
     (_with(ROBOT, "robot", "weight_shift = 1e-300"), "robot.weight_shift"),
     (_with(ROBOT, "controller", "zmp_margin = 0.06"), "controller.zmp_margin"),
-    # Step adjustment: bounded like every key; the robot does not step yet.
+    # Step adjustment: bounded like every key.
     (_with(BASE, "stepping", "enabled = 1"), "stepping.enabled"),
     (_with(BASE, "stepping", "step_length_forward = 0.0"), "stepping.step_length_forward"),
     (_with(BASE, "stepping", "width_max = 1e308"), "stepping.width_max"),
@@ -103,7 +103,6 @@ BAD = [
     (_with(BASE, "stepping", "ankle_share = 2.0"), "stepping.ankle_share"),
     (_with(BASE, "stepping", "swing_speed_max = -1.0"), "stepping.swing_speed_max"),
     (_with(BASE, "stepping", "gait = 1.0"), "stepping.gait"),
-    (_with(ROBOT, "stepping", "enabled = true"), "stepping.enabled"),
 ]
 
 

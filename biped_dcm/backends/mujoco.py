@@ -61,6 +61,7 @@ from biped_dcm.backends.mujoco_phase import (
     WeightShift,
 )
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
+from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
 from biped_dcm.backends.mujoco_targets import Targets
 from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
 from biped_dcm.gait import SIDES, GaitSchedule, gait_schedule, other
@@ -132,6 +133,7 @@ class MujocoBackend:
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)
         self.metrics = RunMetrics()
+        self.clearance = SoleClearance(m, (sole_geom["left"], sole_geom["right"]))
 
         self.t = 0.0
         self.tick = 0
@@ -277,6 +279,7 @@ class MujocoBackend:
         if judged:
             loads = self.sensors.contacts
             self.judge.update(self.data, support.stance, loads.foot_fz, u.tau)
+            self.clearance.update(self.data)
             self.metrics.cop(support.stance, loads.cop, u.cop, zmp)
         self.sim.start_step()
         if judged:
@@ -288,6 +291,10 @@ class MujocoBackend:
             return None
         self._fall_cause, reason = fall
         return reason
+
+    def replan(self, plan: DcmPlan) -> None:
+        """Follow a plan re-made by step adjustment (:func:`follow_plan`)."""
+        follow_plan(self, plan)
 
     def explain_fall(self, detail: str, criterion: bool) -> tuple[str, str]:
         """``(cause, reason)`` of a fall, judged from MuJoCo's true state: the physical
@@ -338,6 +345,7 @@ class MujocoBackend:
         return {
             **self.metrics.result(self._true_touchdowns),
             **self.judge.metrics(),
+            **self.clearance.metrics(),
             **self.estimate_errors.metrics(),
             "time_per_tick_us": self.metrics.time_per_tick_us(self.tick),
         }

@@ -22,7 +22,7 @@ from biped_dcm.backends.mujoco_phase import Support, SupportPhase
 from biped_dcm.errors import IKInputError
 from biped_dcm.gait import GaitSchedule, StepContacts, other
 from biped_dcm.robot.wbc import SwingTask
-from biped_dcm.swing import SwingTrajectory
+from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 
 _IDENTITY3 = np.eye(3)
 _IDENTITY3.setflags(write=False)
@@ -98,6 +98,19 @@ class Targets:
             limb1 = self.gait.steps[-1].support if self.gait.steps else "left"
             swing_pose = landed[other(limb1)]
         return TickTargets(limb1, landed[limb1], com_target, swing_pose, swing)
+
+    def retarget(self, t: float, gait: GaitSchedule) -> None:
+        """Follow a re-made gait (step adjustment): a swing running at ``t`` [s] is
+        re-aimed at its step's new footprint and touch-down time (position and velocity
+        continuous)."""
+        self.gait = gait
+        step = gait.step_at(t)
+        if self._swing is None or step is None or step.index != self._swing_step:
+            return
+        end = np.array([step.swing_to[0], step.swing_to[1], 0.0])
+        same = np.array_equal(end, self._swing.end) and step.t_touchdown == self._swing.t_end
+        if not same and step.t_liftoff <= t < step.t_touchdown:
+            self._swing = RetargetedSwing(self._swing, t, end, step.t_touchdown)
 
     def _swing_task(self, step: StepContacts, t: float) -> SwingTask:
         if self._swing_step != step.index:

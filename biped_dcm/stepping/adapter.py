@@ -26,9 +26,12 @@ speed rows, solved by quadprog (microseconds).
 
 How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
 not every tick: the measured DCM changes little in 10 ms outside a push (under a
-push the decision tracks it within a period), one solve of quadprog from Python costs
-some 20-40 us, and a re-plan (the backward recursion over the footprints) some
-100 us; at 10 ms their average cost per tick is a few us (scripts/bench.py).
+push the decision follows it within a period), while one decision (four quadprog
+solves from Python) costs some 150 us and the re-plan it may bring (the backward
+recursion over all footprints) some 300 us. At 10 ms that is at most ~45 us a tick
+while the feet are stepping out of a push, and ~3 us a tick averaged over a run with
+one push (scripts/bench.py); outside pushes only the ankle check of
+:mod:`~biped_dcm.stepping.stage` runs.
 """
 
 from __future__ import annotations

@@ -80,13 +80,12 @@ _BOUNDS = {
 }
 
 
-def parse_stepping(reader, dt: float, backend: str) -> SteppingSpec:
+def parse_stepping(reader, dt: float) -> SteppingSpec:
     """The ``[stepping]`` table from a scenario's ``_Reader`` of it.
 
     Args:
         reader: the scenario reader of the table (``top.sub("stepping")``).
         dt: the tick [s] (the period must be a whole number of ticks).
-        backend: the scenario's backend (the robot does not step yet).
 
     Raises:
         ScenarioError: a wrong type or value or an unknown key; the message names the
@@ -115,13 +114,6 @@ def parse_stepping(reader, dt: float, backend: str) -> SteppingSpec:
             "stepping.period",
             f"must be a whole number (>= 1) of ticks of sim.dt = {dt:g} s "
             f"(got {values['period']:g})",
-        )
-    if enabled and backend != "lip":
-        raise ScenarioError(
-            reader.path,
-            "stepping.enabled",
-            'step adjustment runs on backend = "lip" only for now; the robot keeps the '
-            "plan's footprints (got enabled = true)",
         )
     return SteppingSpec(enabled=enabled, **values)
 
