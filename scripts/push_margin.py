@@ -13,8 +13,8 @@ the robot's it prints the point mass's (LIP backend) margins under the same
 controllers, ZMP clamp and push. Runs in parallel over the cores.
 
 ``--stepping on`` runs the same with step adjustment (``[stepping] enabled``, its
-defaults), ``--stepping both`` with and without side by side; ``--starts`` pushes at other moments (1.4 and 1.7 s are 40 % and 70 % of the
-second step).
+defaults), ``--stepping both`` with and without side by side; ``--starts`` pushes at
+other moments (1.4 and 1.7 s are 40 % and 70 % of the second step).
 
     python scripts/push_margin.py [--jobs N] [--tolerance 0.25] [--max-impulse 20]
         [--controllers end_of_step tracking] [--directions forward ...]

@@ -22,7 +22,8 @@ ALLOWED = {
     ),  # fmt: skip
     # The MuJoCo backend's modules hand Pinocchio poses (pin.SE3) to the IK in robot/.
     "pinocchio": ("robot/", "backends/mujoco.py", "backends/mujoco_", "sensing/"),
-    "quadprog": ("robot/",),
+    # The step adjuster's small QP (stepping/adapter.py) is solved by quadprog too.
+    "quadprog": ("robot/", "stepping/adapter.py"),
     # Compiled kernels of the 1 kHz loop (IK step, whole-body QP) live beside their users.
     "numba": ("robot/",),
 }

@@ -240,3 +240,37 @@ def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind):
     np.testing.assert_allclose(log.plan.footsteps[-1], SECTION4[-1])
     assert log.plan.step_times[1] < 1.0
     assert result["metrics"]["dcm_error_final"] < 0.01
+
+
+class _KeepingRecorder(NullRecorder):
+    """A NullRecorder that keeps its channels by entity."""
+
+    def __init__(self, n_ticks, dt):
+        super().__init__(n_ticks, dt)
+        self.rows = {}
+
+    def channel(self, entity, dim, kind="scalars", names=None, every=1, radius=0.01, **style):
+        self.rows[entity] = super().channel(entity, dim, kind, names, every, radius)
+        return self.rows[entity]
+
+
+def test_the_recording_draws_adapted_footprints_region_and_swing():
+    """The stepping channels: the footprints move from the planned to the adapted ones,
+    the step box and the predicted touch-down DCM appear once the adapter decided, and
+    the swing path ends on the adapted footprint."""
+    text = LIP_WALK.format(kind="tracking", enabled="true")
+    sc = dataclasses.replace(
+        parse_scenario(tomllib.loads(text)), pushes=(PushSpec(1.4, 0.1, (150.0, 0.0)),)
+    )
+    rec = _KeepingRecorder(n_ticks_for(sc), sc.sim.dt)
+    log = run_scenario(sc, rec)
+    fp = rec.rows["world/stepping/footprints"]
+    np.testing.assert_allclose(fp[0].reshape(-1, 3)[:, :2], SECTION4)
+    last = fp[(log.ticks - 1) // 10 * 10].reshape(-1, 3)[:, :2]
+    np.testing.assert_allclose(last, log.plan.footsteps)
+    assert not np.allclose(last, SECTION4)
+    region = rec.rows["world/stepping/region"]
+    assert np.isfinite(region[1400:2000]).any() and np.isnan(region[:1400]).all()
+    swing = rec.rows["world/stepping/swing"]
+    k_td = int(round(log.plan.step_end(1) / sc.sim.dt)) // 10 * 10 - 10
+    assert np.linalg.norm(swing[k_td, :2] - log.plan.footsteps[2]) < 0.05
