@@ -53,7 +53,7 @@ STEPPING_SCENARIO = (
 )
 STAGE_LABELS = {
     "measure": "measure (state, DCM, contact phase)",
-    "controller": "controller (plan, eq. 17, clamp)",
+    "controller": "controller (stepping, plan, eq. 17, clamp)",
     "wbc": "ZMP realisation (WBC QP)",
     "ik": "IK (eq. 39)",
     "mujoco": "MuJoCo step (+ contacts, push)",
@@ -274,7 +274,7 @@ def stepping_cost(repetitions: int) -> None:
     print(
         f"step adjustment ({scenario.name}, {log.ticks} ticks, {solves} solves): "
         f"{statistics.median(per_tick):.2f} us/tick on average over the run, "
-        f"{statistics.median(per_solve):.0f} us per solve (with its re-plan)"
+        f"{statistics.median(per_solve):.0f} us per solve (its re-plan and the ankle checks included)"
     )
 
 

@@ -34,7 +34,8 @@ class SteppingSpec:
         swing_time_min: shortest swing, lift-off to touch-down [s].
         swing_speed_max: largest mean horizontal speed of the swing sole over the rest
             of its swing, per axis [m/s].
-        freeze: no change in the last ``freeze`` of a swing [s] (the sole comes down).
+        freeze: no change in the last ``freeze`` of a swing [s] (the sole comes down
+            vertically in the last 15 % of a swing: 0.12 s of the nominal 0.8 s).
         period: the adapter runs every ``period`` [s] (a whole number of ticks).
         ankle_share: fraction of the sole's half-size (less the ZMP margin) the adapter
             leaves to the ankle: while the end-of-step ZMP offset that brings the DCM
@@ -51,7 +52,7 @@ class SteppingSpec:
     width_max: float = 0.38
     swing_time_min: float = 0.2
     swing_speed_max: float = 1.5
-    freeze: float = 0.05
+    freeze: float = 0.12
     period: float = 0.01
     ankle_share: float = 0.6
     weight_step: float = 1.0

@@ -89,6 +89,7 @@ class SteppingStage:
         self.solve_time = 0.0
         self._step = -1
         self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self._rows: dict[str, np.ndarray] | None = None
 
     def _begin(self, k: int) -> None:
         """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
@@ -196,7 +197,7 @@ class SteppingStage:
 
     def record(self, tick: int) -> None:
         """Fill this tick's rows (every 10th)."""
-        rows = getattr(self, "_rows", None)
+        rows = self._rows
         if rows is None or tick % 10:
             return
         fp = self.plan.footsteps
