@@ -274,7 +274,8 @@ def stepping_cost(repetitions: int) -> None:
     print(
         f"step adjustment ({scenario.name}, {log.ticks} ticks, {solves} solves): "
         f"{statistics.median(per_tick):.2f} us/tick on average over the run, "
-        f"{statistics.median(per_solve):.0f} us per solve (its re-plan and the ankle checks included)"
+        f"{statistics.median(per_solve):.0f} us per solve "
+        "(its re-plan and the ankle checks included)"
     )
 
 
