@@ -271,6 +271,8 @@ def test_the_recording_draws_adapted_footprints_region_and_swing():
     assert not np.allclose(last, SECTION4)
     region = rec.rows["world/stepping/region"]
     assert np.isfinite(region[1400:2000]).any() and np.isnan(region[:1400]).all()
+    capture = rec.rows["world/stepping/capture"]
+    assert np.isfinite(capture[1400:2000]).any() and np.isnan(capture[:1400]).all()
     swing = rec.rows["world/stepping/swing"]
     k_td = int(round(log.plan.step_end(1) / sc.sim.dt)) // 10 * 10 - 10
     assert np.linalg.norm(swing[k_td, :2] - log.plan.footsteps[2]) < 0.05

@@ -185,13 +185,16 @@ class SteppingStage:
 
     def register_channels(self, rec) -> None:
         """The recording's step-adjustment drawings (docs/stepping.md): every footprint
-        of the current plan, the swing sole's (re-aimed) path, the step box the adapter
-        used (its capture region) and its predicted DCM at touch-down."""
+        of the current plan, the swing sole's (re-aimed) path as the adapter models it,
+        the step box it used, the capture line (the footprints that would leave the
+        nominal DCM offset, over the allowed touch-down times) and its predicted DCM at
+        the touch-down."""
         n = self.plan.n_steps
         self._rows = {
             "footprints": rec.channel("world/stepping/footprints", 3 * n, "points3d", every=10),
             "swing": rec.channel("world/stepping/swing", 3, "points3d", every=10),
             "region": rec.channel("world/stepping/region", 12, "strip3d", every=10),
+            "capture": rec.channel("world/stepping/capture", 6, "strip3d", every=10),
             "dcm": rec.channel("world/stepping/touchdown_dcm", 3, "points3d", every=10),
         }
 
@@ -209,6 +212,12 @@ class SteppingStage:
             low, high = self.adapter.box(problem.stance, problem.side)
             corners = [(low[0], low[1]), (high[0], low[1]), (high[0], high[1]), (low[0], high[1])]
             rows["region"][tick] = np.array([[x, y, 0.004] for x, y in corners]).ravel()
+            # The capture line: where the footprint would put the DCM offset at its nominal
+            # value, c + tau (xi - c) - b_nom, over the allowed times.
+            taus = self.adapter.tau_bounds(problem.time_min, problem.time_max)
+            e = problem.dcm - problem.cop
+            ends = [problem.cop + tau * e - problem.offset_nominal for tau in taus]
+            rows["capture"][tick] = np.array([[x, y, 0.004] for x, y in ends]).ravel()
             rows["dcm"][tick, :2] = decision.footprint + decision.offset
             rows["dcm"][tick, 2] = 0.005
 
