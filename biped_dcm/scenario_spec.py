@@ -9,6 +9,7 @@ from typing import Any
 from biped_dcm.controllers import CONTROLLER_KINDS
 from biped_dcm.errors import ScenarioError
 from biped_dcm.sensing.settings import SensingSpec
+from biped_dcm.stepping.settings import SteppingSpec
 
 BACKENDS = ("lip", "mujoco")
 OUTCOMES = ("recover", "fall")
@@ -33,6 +34,8 @@ EXPECT_THRESHOLDS = {
     "swing_contact_impulse": "largest ground impulse on a foot in one swing [N s], at most",
     "torque_limit_ratio_max": "largest |joint torque asked| / motor limit, at most",
     "estimate_dcm_error_rms": "RMS of the estimated minus the true DCM [m], at most",
+    "step_adjustment_max": "largest distance of a footprint from where the plan had it [m], "
+    "at most",
 }
 
 
@@ -167,6 +170,7 @@ class Scenario:
     source: str = ""
     recovery: RecoverySpec = field(default_factory=RecoverySpec)
     sensing: SensingSpec = field(default_factory=SensingSpec)
+    stepping: SteppingSpec = field(default_factory=SteppingSpec)
 
     def with_controller(self, kind: str) -> Scenario:
         """The same scenario under another controller kind (``--controller``)."""

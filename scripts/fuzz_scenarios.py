@@ -163,6 +163,21 @@ KNOWN = {
         "force_noise", "torque_noise",
     ],
     "recovery": ["dcm_error", "sole_slip", "sole_tilt", "swing_impulse"],
+    "stepping": [
+        "enabled",
+        "step_length_forward",
+        "step_length_backward",
+        "width_min",
+        "width_max",
+        "swing_time_min",
+        "swing_speed_max",
+        "freeze",
+        "period",
+        "ankle_share",
+        "weight_step",
+        "weight_time",
+        "weight_offset",
+    ],
 }  # fmt: skip
 
 
@@ -210,6 +225,19 @@ EDGES = {
     ("recovery", "sole_slip"): [1e-300, 1e300],
     ("recovery", "sole_tilt"): [1e-300, 1e300],
     ("recovery", "swing_impulse"): [1e-300, 1e300],
+    ("stepping", "enabled"): [True, False],
+    ("stepping", "step_length_forward"): [1e-300, 0.6],
+    ("stepping", "step_length_backward"): [0.0, 0.6],
+    ("stepping", "width_min"): [1e-300, 0.38],
+    ("stepping", "width_max"): [0.15, 0.6],
+    ("stepping", "swing_time_min"): [1e-300, 10.0],
+    ("stepping", "swing_speed_max"): [0.01, 100.0],
+    ("stepping", "freeze"): [0.0, 10.0],
+    ("stepping", "period"): [0.001, 1.0],
+    ("stepping", "ankle_share"): [0.0, 1.0],
+    ("stepping", "weight_step"): [1e-6, 1e6],
+    ("stepping", "weight_time"): [1e-6, 1e6],
+    ("stepping", "weight_offset"): [1e-6, 1e6],
 }
 
 

@@ -16,9 +16,14 @@ the robot's own noisy, delayed sensors, and ``ground_truth``, MuJoCo's true stat
 a column of its own (``mujoco`` and ``mujoco/ground_truth``). Runs in parallel over the
 cores.
 
+``--stepping on`` runs the same with step adjustment (``[stepping] enabled``, its
+defaults), ``--stepping both`` with and without side by side; ``--starts`` pushes at
+other moments (1.4 and 1.7 s are 40 % and 70 % of the second step).
+
     python scripts/push_margin.py [--jobs N] [--tolerance 0.25] [--max-impulse 20]
         [--controllers end_of_step tracking] [--directions forward ...]
         [--backends mujoco lip] [--estimators kinematic_inertial ground_truth]
+        [--stepping off|on|both] [--starts 1.55 ...]
 
 Every figure printed comes from a simulation run; nothing is extrapolated.
 """
@@ -36,6 +41,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "push_forward_tracking.toml"
 #: Direction name -> push direction [deg] (0 = +x forward, 90 = +y left).
 DIRECTIONS = {"forward": 0.0, "backward": 180.0, "left": 90.0, "right": 270.0}
+#: On the second step the stance foot is the left one: a push to the left is outward
+#: (towards the stance side), one to the right inward (towards the swing side).
 CONTROLLERS = ("end_of_step", "tracking")
 BACKENDS = ("mujoco", "lip")
 #: The robot's estimators ([sensing] estimator); the first is the scenarios' default.
@@ -61,7 +68,10 @@ def main(argv: list[str] | None = None) -> int:
         "--estimators", nargs="+", choices=ESTIMATORS, default=list(ESTIMATORS),
         help="the robot's state estimators ([sensing] estimator), one column each",
     )  # fmt: skip
+    ap.add_argument("--stepping", choices=("off", "on", "both"), default="off")
+    ap.add_argument("--starts", nargs="+", type=float, default=[START], help="push starts [s]")
     args = ap.parse_args(argv)
+    modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
     from biped_dcm.scenario import load_scenario
     from biped_dcm.sweep import Case, SweepSettings, bisect_case
@@ -74,59 +84,76 @@ def main(argv: list[str] | None = None) -> int:
         resolution=args.tolerance,
     )
     base = load_scenario(BASE)
-    # Columns: the robot once per estimator, the point mass.
-    columns = {}
-    for b in args.backends:
-        for e in args.estimators if b == "mujoco" else (None,):
-            columns[b if e in (None, ESTIMATORS[0]) else f"{b}/{e}"] = (b, e)
+    ss_start = base.plan.step_time + base.plan.double_support  # second step's single support
+    ss_len = base.plan.step_time - base.plan.double_support
+    # Columns: (backend, estimator or None on the point mass, stepping on).
+    columns = [
+        (b, e, m)
+        for b in args.backends
+        for e in (args.estimators if b == "mujoco" else (None,))
+        for m in modes
+    ]
     keys, calls = [], []
     for k in args.controllers:
         for d in args.directions:
-            for col, (b, e) in columns.items():
-                sc = dataclasses.replace(base.with_controller(k), backend=b)
-                if e is not None:
+            for start in args.starts:
+                for b, e, m in columns:
+                    sc = dataclasses.replace(base.with_controller(k), backend=b)
                     sc = dataclasses.replace(
-                        sc, sensing=dataclasses.replace(sc.sensing, estimator=e)
+                        sc, stepping=dataclasses.replace(sc.stepping, enabled=m)
                     )
-                keys.append((k, d, col))
-                calls.append((sc, settings, Case(DIRECTIONS[d], 0.4375, START, DURATION)))
+                    if e is not None:
+                        sc = dataclasses.replace(
+                            sc, sensing=dataclasses.replace(sc.sensing, estimator=e)
+                        )
+                    phase = (start - ss_start) / ss_len
+                    keys.append((k, d, start, b, e, m))
+                    calls.append((sc, settings, Case(DIRECTIONS[d], phase, start, DURATION)))
     t0 = time.perf_counter()
     stack = "mujoco" if "mujoco" in args.backends else "lip"
     with ProcessEngine(min(args.jobs, len(calls)), stack) as engine:
         results = {keys[i]: row for i, row in engine.map_unordered(bisect_case, calls)}
+    names = [
+        b + ("" if e in (None, ESTIMATORS[0]) else f"/{e}") + (" stepping" if m else "")
+        for b, e, m in columns
+    ]
     print(
-        f"0.1 s push at t = {START} s, single support of step 2; survived = no fall and "
+        "0.1 s push in the second step of the section-4 walk; survived = no fall and "
         f"recovered; impulses in N s\n"
         f"{'controller':<12} {'direction':<9} "
-        + " ".join(f"{b + ' survived':>16} {'not at':>7}" for b in columns)
-        + "  why the smallest push not survived was not"
+        + " ".join(f"{n + ' survived':>25} {'not at':>7}" for n in names)
+        + f" {'start':>6}  why the smallest push not survived was not"
     )
     for k in args.controllers:
         for d in args.directions:
-            cells, whys = [], []
-            for b in columns:
-                row = results[(k, d, b)]
-                hi = row["impulse_fail"]
-                cells.append(
-                    f"{row['impulse_max']:>16.2f} "
-                    + (f"{hi:>7.2f}" if hi is not None else "      -")
+            for start in args.starts:
+                cells, whys = [], []
+                for (b, e, m), name in zip(columns, names, strict=True):
+                    row = results[(k, d, start, b, e, m)]
+                    hi = row["impulse_fail"]
+                    cells.append(
+                        f"{row['impulse_max']:>25.2f} "
+                        + (f"{hi:>7.2f}" if hi is not None else "      -")
+                    )
+                    whys.append(f"{name}: {row['reason_fail'] or 'survived every push tried'}")
+                print(
+                    f"{k:<12} {d:<9} " + " ".join(cells) + f" {start:>6.2f}  " + "; ".join(whys),
+                    flush=True,
                 )
-                whys.append(f"{b}: {row['reason_fail'] or 'survived every push tried'}")
-            print(f"{k:<12} {d:<9} " + " ".join(cells) + "  " + "; ".join(whys), flush=True)
-    robot = [c for c, (b, _) in columns.items() if b == "mujoco"]
+    robot = [(c, n) for c, n in zip(columns, names, strict=True) if c[0] == "mujoco"]
     if robot:
         print(
             "\nrobot, whole run at the largest push survived: stance slip max [mm], "
             "loaded-sole tilt max [rad], swing contact impulse [N s]"
         )
-        for c in robot:
+        for (b, e, m), name in robot:
             for k in args.controllers:
                 for d in args.directions:
-                    m = results[(k, d, c)]["metrics_max"]
-                    if m:
+                    mm = results[(k, d, args.starts[0], b, e, m)]["metrics_max"]
+                    if mm:
                         print(
-                            f"{c:<20} {k:<12} {d:<9} {1000 * m['stance_slip_max']:>6.1f} "
-                            f"{m['foot_tilt_max']:>6.3f} {m['swing_contact_impulse']:>6.2f}"
+                            f"{name:<30} {k:<12} {d:<9} {1000 * mm['stance_slip_max']:>6.1f} "
+                            f"{mm['foot_tilt_max']:>6.3f} {mm['swing_contact_impulse']:>6.2f}"
                         )
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return 0

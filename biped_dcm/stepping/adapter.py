@@ -1,0 +1,200 @@
+"""The step adapter: next footprint, time left in the step and DCM offset at touch-down
+from the measured DCM, in one small QP (after Khadiv et al. 2017's step timing
+adaptation; docs/stepping.md).
+
+Pure numpy and quadprog. Holding the CoP at c for the rest of the step, the LIP DCM
+obeys xi(T) = c + e^(w T_left) (xi - c) (eq. 11 of Dong et al. integrated, the ZMP
+constant). With tau = e^(w T_left) the touch-down condition
+
+    u + b = c + tau (xi - c)                                          (1)
+
+is linear in the next footprint u (2,), tau and the DCM offset b (2,) at touch-down.
+The adapter minimises
+
+    J = w_u |u - u_nom|^2 + w_t (tau - tau_nom)^2 + w_b |b - b_nom|^2
+
+subject to (1) and to the leg's limits: u in the step box (length forward / backward,
+width min / max to the swing side of the stance foot), tau in [e^(w T_lo), e^(w T_hi)]
+(the shortest swing, the freeze at its end, and never longer than planned), and the
+swing sole's speed: |u_i - s_i| <= v_max T_left per axis, s the sole's position now.
+With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord,
+which lies below it, so the linear bound it imposes is never looser than the true one.
+To keep the chord close, the range of T_left is cut into :data:`TIME_PIECES` equal
+intervals, one QP is solved with tau restricted to each, and the cheapest answer wins.
+b is eliminated with (1): each QP has three variables (u_x, u_y, tau), box and four
+speed rows, solved by quadprog (microseconds).
+
+How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
+not every tick: the measured DCM changes little in 10 ms outside a push (under a
+push the decision follows it within a period), while one decision (four quadprog
+solves from Python) costs some 150 us and the re-plan it may bring (the backward
+recursion over all footprints) some 300 us. At 10 ms that is at most ~45 us a tick
+while the feet are stepping out of a push, and ~3 us a tick averaged over a run with
+one push (scripts/bench.py); outside pushes only the ankle check of
+:mod:`~biped_dcm.stepping.stage` runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import quadprog
+
+from biped_dcm.stepping.settings import SteppingSpec
+
+#: The time left is split into this many equal intervals, one QP on each (the speed
+#: bound's chord is then close to the curve), and the cheapest answer taken.
+TIME_PIECES = 4
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One decision's data, world frame, horizontal [m] unless said.
+
+    Attributes:
+        stance: stance footprint ``(2,)``.
+        side: +1 when the swing foot lands to the left (+y) of the stance foot, -1 right.
+        dcm: measured DCM ``(2,)``.
+        cop: CoP the adapter assumes held for the rest of the step ``(2,)`` (c of (1)).
+        swing: swing sole's position now ``(2,)``.
+        footprint_nominal: u_nom ``(2,)``.
+        offset_nominal: b_nom ``(2,)``, the plan's DCM at touch-down minus u_nom.
+        time_nominal: T_left the plan gives [s] (tau_nom = e^(w T_left)).
+        time_min: shortest T_left allowed [s]; time_max: longest [s].
+    """
+
+    stance: np.ndarray
+    side: float
+    dcm: np.ndarray
+    cop: np.ndarray
+    swing: np.ndarray
+    footprint_nominal: np.ndarray
+    offset_nominal: np.ndarray
+    time_nominal: float
+    time_min: float
+    time_max: float
+
+
+@dataclass(frozen=True)
+class StepDecision:
+    """The adapter's answer.
+
+    Attributes:
+        footprint: next footprint u ``(2,)`` [m].
+        time_left: T_left [s], = ln(tau) / w.
+        tau: e^(w T_left).
+        offset: DCM offset b = xi(T) - u at touch-down predicted by (1) ``(2,)`` [m].
+    """
+
+    footprint: np.ndarray
+    time_left: float
+    tau: float
+    offset: np.ndarray
+
+
+class StepAdapter:
+    """Solves the QP of the module docstring.
+
+    Args:
+        spec: the ``[stepping]`` settings (limits and weights).
+        omega: LIP natural frequency w [1/s].
+    """
+
+    def __init__(self, spec: SteppingSpec, omega: float) -> None:
+        self.spec = spec
+        self.omega = float(omega)
+
+    def box(self, stance: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray]:
+        """The step box ``(low (2,), high (2,))`` [m] around the stance footprint."""
+        s = self.spec
+        if side > 0.0:
+            y = (stance[1] + s.width_min, stance[1] + s.width_max)
+        else:
+            y = (stance[1] - s.width_max, stance[1] - s.width_min)
+        low = np.array([stance[0] - s.step_length_backward, y[0]])
+        high = np.array([stance[0] + s.step_length_forward, y[1]])
+        return low, high
+
+    def tau_bounds(self, time_min: float, time_max: float) -> tuple[float, float]:
+        """``(tau_lo, tau_hi)`` for T_left in [time_min, time_max] [s]."""
+        w = self.omega
+        lo = min(time_min, time_max)
+        return math.exp(w * lo), math.exp(w * time_max)
+
+    def _constraints(self, low, high, swing, t_a: float, t_b: float):
+        """``(C, rhs)`` of C' x >= rhs: the step box, tau in [e^(w t_a), e^(w t_b)], and the
+        swing speed bound through the chord of T_left(tau) over that interval."""
+        w, v = self.omega, self.spec.swing_speed_max
+        tau_a, tau_b = math.exp(w * t_a), math.exp(w * t_b)
+        rows = [
+            ([1.0, 0.0, 0.0], low[0]),
+            ([-1.0, 0.0, 0.0], -high[0]),
+            ([0.0, 1.0, 0.0], low[1]),
+            ([0.0, -1.0, 0.0], -high[1]),
+            ([0.0, 0.0, 1.0], tau_a),
+            ([0.0, 0.0, -1.0], -tau_b),
+        ]
+        k = (t_b - t_a) / (tau_b - tau_a) if tau_b > tau_a else 0.0  # chord slope [s]
+        reach = v * (t_a - k * tau_a)
+        sw = np.asarray(swing, dtype=float)
+        # |u_i - s_i| <= v (t_a + k (tau - tau_a)), per axis.
+        rows.append(([-1.0, 0.0, v * k], -sw[0] - reach))
+        rows.append(([1.0, 0.0, v * k], sw[0] - reach))
+        rows.append(([0.0, -1.0, v * k], -sw[1] - reach))
+        rows.append(([0.0, 1.0, v * k], sw[1] - reach))
+        C = np.array([r[0] for r in rows]).T
+        return C, np.array([r[1] for r in rows])
+
+    def solve(self, p: StepProblem) -> StepDecision:
+        """The decision for ``p``.
+
+        Raises:
+            ValueError: the constraints cannot all hold (quadprog's "constraints are
+                inconsistent"); the caller keeps its plan.
+        """
+        s, w = self.spec, self.omega
+        wu, wt, wb = s.weight_step, s.weight_time, s.weight_offset
+        c = np.asarray(p.cop, dtype=float)
+        e = np.asarray(p.dcm, dtype=float) - c
+        r = c - np.asarray(p.offset_nominal, dtype=float)
+        un = np.asarray(p.footprint_nominal, dtype=float)
+        tn = math.exp(w * p.time_nominal)
+        # J / 2 with b = r + tau e - u (1): 1/2 x'Gx - a'x, x = (u_x, u_y, tau).
+        G = np.array(
+            [
+                [wu + wb, 0.0, -wb * e[0]],
+                [0.0, wu + wb, -wb * e[1]],
+                [-wb * e[0], -wb * e[1], wt + wb * float(e @ e)],
+            ]
+        )
+        a = np.array([wu * un[0] + wb * r[0], wu * un[1] + wb * r[1], wt * tn - wb * float(e @ r)])
+        low, high = self.box(p.stance, p.side)
+        t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
+        best, best_cost = None, math.inf
+        for i in range(TIME_PIECES):
+            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
+            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
+            C, rhs = self._constraints(low, high, p.swing, a_t, b_t)
+            try:
+                x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
+            except ValueError:
+                continue
+            cost = 0.5 * float(x @ G @ x) - float(a @ x)
+            if cost < best_cost:
+                best, best_cost = x, cost
+            if t_hi - t_lo <= 0.0:
+                break
+        if best is None:
+            raise ValueError("step adjustment: the step limits cannot all hold")
+        x = best
+        tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
+        u = x[:2].copy()
+        tau = float(min(max(x[2], tau_lo), tau_hi))
+        return StepDecision(
+            footprint=u,
+            time_left=math.log(tau) / w,
+            tau=tau,
+            offset=c + tau * e - u,
+        )
