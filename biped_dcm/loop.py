@@ -260,7 +260,11 @@ def run_scenario(
             c2 = clock()
 
             table[tick, 0:6] = ref
-            np.concatenate((m.dcm, m.com, m.cop, wanted, zmp, force), out=record_rows[tick])
+            true = backend.truth()
+            np.concatenate(
+                (m.dcm, m.com, m.cop, wanted, zmp, force, true.dcm, true.com),
+                out=record_rows[tick],
+            )
             saturated[tick] = sat
             log.ticks = tick + 1
             if tick % 10 == 0:

@@ -72,9 +72,10 @@ def _recovery(
 
 
 def dcm_error(log: RunLog, start: int, stop: int) -> np.ndarray:
-    """The DCM's distance from the plan [m] on ticks ``[start, stop)``: what the
-    ``dcm_error_*`` metrics and the recovery of a push are judged on."""
-    e = log.dcm_measured[start:stop] - log.dcm_planned[start:stop]
+    """The true DCM's distance from the plan [m] on ticks ``[start, stop)`` (MuJoCo's
+    state on the robot, not the controller's estimate): what the ``dcm_error_*`` metrics
+    and the recovery of a push are judged on."""
+    e = log.dcm_true[start:stop] - log.dcm_planned[start:stop]
     return np.hypot(e[:, 0], e[:, 1])
 
 
@@ -115,7 +116,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
     for k in range(plan.n_steps):
         t0, t1 = plan.step_start(k), plan.step_end(k)
         tick_end = int(round(t1 / dt))
-        measured = log.dcm_measured[tick_end] if tick_end < n else None
+        measured = log.dcm_true[tick_end] if tick_end < n else None
         steps.append(
             {
                 "index": k,
@@ -174,7 +175,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
         base = err[i_end]
         metrics["dcm_error_growth"] = _num(err[-1] / base) if base > 0 else None
     if n:
-        com_final = log.com_measured[n - 1, :2]
+        com_final = log.com_true[n - 1, :2]
         metrics["com_error_final"] = _num(np.linalg.norm(com_final - plan.sample(t[-1]).com))
     if pushes:
         waits = [

@@ -21,8 +21,10 @@ COLUMNS = {
     "zmp_wanted": slice(13, 15),
     "zmp_command": slice(15, 17),
     "push_force": slice(17, 19),
+    "dcm_true": slice(19, 21),
+    "com_true": slice(21, 24),
 }
-N_COLUMNS = 19
+N_COLUMNS = 24
 #: Stages of a tick, in :attr:`RunLog.time_per_tick_us`.
 STAGES = ("measure", "estimate", "controller", "ik", "wbc", "mujoco", "recording", "other")
 
@@ -55,6 +57,11 @@ class RunLog:
     cop: np.ndarray
     push_force: np.ndarray
     saturated: np.ndarray
+    #: The true DCM (2,) and COM (3,) per tick (MuJoCo's state on the robot, the
+    #: simulation's on the point mass: the measured ones there), what a run is judged on;
+    #: ``dcm_measured`` / ``com_measured`` are what the controller was given.
+    dcm_true: np.ndarray
+    com_true: np.ndarray
     fell: bool = False
     fall_time: float | None = None
     fall_reason: str | None = None

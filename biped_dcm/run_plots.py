@@ -72,7 +72,7 @@ class RunPlots:
         self.zmp[lo:upto, 2:4] = tb[:, c["cop"]]
         self.zmp[lo:upto, 4:6] = tb[:, c["zmp_planned"]]
         self.push[lo:upto] = tb[:, c["push_force"]]
-        err = dcm_m - dcm_p
+        err = tb[:, c["dcm_true"]] - dcm_p  # what the run is judged on: the true DCM's
         self.dcm_err[lo:upto, 0] = np.hypot(err[:, 0], err[:, 1])
         first = lo + (-lo) % 10
         if first < upto:

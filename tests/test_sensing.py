@@ -484,3 +484,29 @@ def test_heavy_sensing_walks_differ_from_the_section4_walks_only_in_their_sensin
     assert heavy.expect.outcome == "recover"
     for field in ("backend", "model", "plan", "controller", "robot", "pushes", "sim"):
         assert getattr(heavy, field) == getattr(base, field), field
+
+
+@pytest.mark.parametrize("estimator", ["kinematic_inertial", "ground_truth"])
+def test_the_run_is_judged_on_the_true_dcm_not_on_the_estimate(estimator):
+    """The loop logs what the controller was given (``dcm_measured``, the estimate) and
+    MuJoCo's state (``dcm_true``); ``dcm_error_*`` and the steps' end errors come from the
+    truth. Two independent computations agree: the backend's estimate error (its own
+    accumulator, per observe) is the RMS of the two logged columns' difference."""
+    from biped_dcm.loop import n_ticks_for, run_scenario
+    from biped_dcm.recording import NullRecorder
+    from biped_dcm.results import summarize
+
+    sc = walk_scenario(f'[sensing]\nestimator = "{estimator}"\n')
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
+    n = log.ticks
+    assert not log.fell and n == n_ticks_for(sc)
+    m = summarize(log)["metrics"]
+    est, true, plan = log.dcm_measured[:n], log.dcm_true[:n], log.dcm_planned[:n]
+    rms = lambda e: float(np.sqrt(np.mean(np.sum(e**2, axis=1))))  # noqa: E731
+    assert m["dcm_error_rms"] == pytest.approx(rms(true - plan), rel=1e-12)
+    assert m["estimate_dcm_error_rms"] == pytest.approx(rms(est - true), rel=1e-9, abs=1e-15)
+    if estimator == "ground_truth":
+        assert np.array_equal(est, true)
+    else:
+        assert 1e-4 < rms(est - true) < 5e-3
+        assert m["dcm_error_rms"] != pytest.approx(rms(est - plan), rel=1e-3)

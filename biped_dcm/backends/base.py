@@ -48,6 +48,11 @@ class Backend(Protocol):
     def measure(self) -> Measurement:
         """The last :meth:`observe`'s state (a read: no side effects)."""
 
+    def truth(self) -> Measurement:
+        """The true state at the last :meth:`observe` (a read), to judge the run and to
+        record it: never given to the controller. On a backend that measures exactly
+        it is :meth:`measure`'s."""
+
     def support_polygon(self) -> SupportPolygon:
         """The polygon the ZMP can be realised in right now."""
 

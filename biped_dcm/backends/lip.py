@@ -54,6 +54,10 @@ class LipBackend:
         """The point mass's state (exact: it is the simulation's)."""
         return self.measure()
 
+    def truth(self) -> Measurement:
+        """The point mass measures itself exactly: :meth:`measure`."""
+        return self.measure()
+
     def measure(self) -> Measurement:
         com = np.array([self.com[0], self.com[1], self.com_height])
         vel = np.array([self.com_vel[0], self.com_vel[1], 0.0])

@@ -230,13 +230,21 @@ class MujocoBackend:
             true = d.site_xpos[self.sole_site[side]].copy()
             self._true_touchdowns.append((t, side, index, true, planned))
         mujoco.mj_subtreeVel(self.model, d)
-        com, vel = d.subtree_com[self.pelvis], d.subtree_linvel[self.pelvis]
+        com, vel = d.subtree_com[self.pelvis].copy(), d.subtree_linvel[self.pelvis].copy()
+        true_dcm = com[:2] + vel[:2] / self.omega
         quat = d.qpos[3:7].copy()
         mujoco.mju_normalize4(quat)  # as the state conversion does
         self._tick_errors = self.estimate_errors.update(
-            est.dcm, est.com, est.q[3:7], com[:2] + vel[:2] / self.omega, com, quat
+            est.dcm, est.com, est.q[3:7], true_dcm, com, quat
         )
+        self._truth = Measurement(self.t, com, vel, true_dcm, self.sensors.contacts.cop)
         return est
+
+    def truth(self) -> Measurement:
+        """MuJoCo's whole-body COM, its velocity, the DCM from them and the CoP of the
+        soles' contact forces at the last :meth:`observe` (to judge; never the
+        controller's)."""
+        return self._truth
 
     def measure(self) -> Measurement:
         """The last :meth:`observe`'s estimate (no side effects)."""
