@@ -5,6 +5,7 @@ The JSON fields are a contract with users' CI: add, never rename.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -186,6 +187,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "steps": steps,
         "pushes": pushes,
         "metrics": metrics,
+        "robot": dataclasses.asdict(sc.robot) if log.backend == "mujoco" else None,
         "sensing": sensing_resolved(sc.sensing, dt) if log.backend == "mujoco" else None,
         "expect": {"outcome": sc.expect.outcome, **sc.expect.thresholds},
         "failures": [],

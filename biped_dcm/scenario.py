@@ -23,6 +23,7 @@ from biped_dcm.scenario_reader import MAX_TEXT, _Reader, show
 from biped_dcm.scenario_spec import (
     BACKENDS,
     EXPECT_THRESHOLDS,
+    JOINT_LEVELS,
     OUTCOMES,
     ControllerSpec,
     ExpectSpec,
@@ -41,6 +42,7 @@ __all__ = [
     "CONTROLLER_KINDS",
     "MAX_TEXT",
     "EXPECT_THRESHOLDS",
+    "JOINT_LEVELS",
     "OUTCOMES",
     "ControllerSpec",
     "ExpectSpec",
@@ -366,8 +368,18 @@ def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = 
         kp=r.number("kp", defaults.kp, low=0.0, strict_low=True, high=1e5),
         kd=r.number("kd", defaults.kd, low=0.0, high=1e4),
         multibody_offset=r.boolean("multibody_offset", defaults.multibody_offset),
+        joint_level=r.string("joint_level", defaults.joint_level, allowed=JOINT_LEVELS),
     )
     r.done()
+    if robot.joint_level == "position":
+        for key in ("kp", "kd"):
+            if key in r.given:
+                raise r.fail(
+                    key,
+                    "is a gain of the whole-body QP's posture task: it applies only to "
+                    f'joint_level = "torque" (got {show(getattr(robot, key))} with '
+                    'joint_level = "position")',
+                )
     if robot_backend and robot.stance_width > robot_max_stance_width(com_height) + 1e-12:
         key = "robot.stance_width" if "stance_width" in r.given else omega_key
         raise ScenarioError(

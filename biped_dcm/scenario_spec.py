@@ -113,6 +113,9 @@ class RobotSpec:
         kp: joint-space stiffness of the whole-body QP's posture task [1/s^2].
         kd: its damping [1/s].
         multibody_offset: subtract the CoP shift of the motion's angular momentum.
+        joint_level: how the joint setpoint reaches the motors: ``"torque"`` (the
+            whole-body QP, torques to motors) or ``"position"`` (the MJCF's position
+            servos track the setpoint, a stabiliser realises the ZMP).
     """
 
     stance_width: float = 0.3
@@ -121,6 +124,11 @@ class RobotSpec:
     kp: float = 400.0
     kd: float = 40.0
     multibody_offset: bool = True
+    joint_level: str = "torque"
+
+
+#: The robot's joint levels (``[robot] joint_level``).
+JOINT_LEVELS = ("torque", "position")
 
 
 @dataclass(frozen=True)

@@ -154,7 +154,8 @@ KNOWN = {
     "plan": ["footsteps", "step_time", "double_support", "dcm_end", "initial_com"],
     "controller": ["kind", "b", "min_horizon", "clamp_zmp", "zmp_margin"],
     "sim": ["dt", "settle", "fall_dcm_error"],
-    "robot": ["stance_width", "swing_clearance", "weight_shift", "kp", "kd", "multibody_offset"],
+    "robot": ["stance_width", "swing_clearance", "weight_shift", "kp", "kd", "multibody_offset",
+              "joint_level"],
     "expect": ["outcome", "dcm_error_max", "dcm_error_final", "recovery_time_max"],
     "push": ["start", "duration", "force", "body", "point"],
 }
@@ -184,6 +185,7 @@ EDGES = {
     ("robot", "weight_shift"): [0.2, 10.0],
     ("robot", "kp"): [1e-300, 1e5],
     ("robot", "kd"): [0.0, 1e4],
+    ("robot", "joint_level"): ["torque", "position"],
     ("push", "start"): [0.0, 1e-9],
     ("push", "duration"): [1e-300, 1e-9, 1000.0],
     ("push", "force"): [[1e4, -1e4], [-1e4, 0.0], [0.0, 0.0]],

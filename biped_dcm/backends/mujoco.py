@@ -45,6 +45,7 @@ from biped_dcm.backends.mujoco_estimate import (
     make_estimator,
 )
 from biped_dcm.backends.mujoco_joint_level import JointLevel, TorqueQP
+from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_judge import (
     LOW_BODY_HEIGHT,
     PELVIS_MIN_HEIGHT,
@@ -128,7 +129,11 @@ class MujocoBackend:
             self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),
         )  # fmt: skip
-        self.joint_level: JointLevel = TorqueQP(self.wbc)
+        self.joint_level: JointLevel = (
+            TorqueQP(self.wbc)
+            if rs.joint_level == "torque"
+            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half)
+        )
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)
         self.metrics = RunMetrics()
@@ -253,6 +258,7 @@ class MujocoBackend:
         t = self.t if judged else None
         c0 = time.perf_counter()
         tgt = self.targets.build(self.t, support, est)
+        tgt = self.joint_level.targets(tgt, est, support.stance, zmp)
         res = self.ik.solve_trusted(
             tgt.stance, *tgt.stance_pose, tgt.com, *tgt.swing_pose, self.q_ref, t
         )
@@ -330,7 +336,7 @@ class MujocoBackend:
         if tick % DRAW_EVERY == 0:
             self._sampler.sample(d, self._ch_poses[tick])
         self._ch_q[tick] = d.qpos[self._qpos_joints]
-        self._ch_tau[tick] = d.ctrl
+        self._ch_tau[tick] = d.actuator_force
         self._ch_fz[tick] = self.sensors.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
 

@@ -45,22 +45,25 @@ def push_bodies(scenario: Scenario, model: mujoco.MjModel | None = None) -> dict
 
 
 class MujocoSim:
-    """The scene at tick ``dt``, its position servos turned into torque motors
-    (ctrl = torque [N m]).
+    """The scene at tick ``dt``. With ``[robot] joint_level = "torque"`` its position
+    servos are turned into torque motors (ctrl = torque [N m]); with ``"position"`` the
+    MJCF's servos stay as they are (ctrl = joint angle [rad], inside the joint range;
+    force = kp (ctrl - q) - kv q', inside the forcerange [N m]).
 
     Args:
-        scenario: the scenario (its tick and the bodies its pushes name).
+        scenario: the scenario (its tick, joint level and the bodies its pushes name).
     """
 
     def __init__(self, scenario: Scenario) -> None:
         self.model, self.data = load_mujoco(scene=True)
         m = self.model
         m.opt.timestep = scenario.sim.dt
-        m.actuator_gainprm[:] = 0.0
-        m.actuator_gainprm[:, 0] = 1.0
-        m.actuator_biasprm[:] = 0.0
-        m.actuator_ctrllimited[:] = 1
-        m.actuator_ctrlrange[:] = m.actuator_forcerange
+        if scenario.robot.joint_level == "torque":
+            m.actuator_gainprm[:] = 0.0
+            m.actuator_gainprm[:, 0] = 1.0
+            m.actuator_biasprm[:] = 0.0
+            m.actuator_ctrllimited[:] = 1
+            m.actuator_ctrlrange[:] = m.actuator_forcerange
         self.pelvis = m.body("pelvis").id
         self._push_bodies = push_bodies(scenario, m)
         self._pushed = False

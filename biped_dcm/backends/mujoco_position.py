@@ -1,0 +1,142 @@
+"""The position joint level (``[robot] joint_level = "position"``): the IK's joint
+setpoint goes to the MJCF's own position servos, and a stabiliser on the sole force
+sensors realises the ZMP command (:mod:`biped_dcm.robot.stabilizer`).
+
+Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrites the
+tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
+
+- COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
+  driven by the commanded ZMP, with the COM admittance on the measured ZMP error), at
+  the plan's height;
+- both feet on the ground: the soles' setpoint heights ``+-dz/2`` of
+  :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``);
+- one foot on the ground: its sole's setpoint turned by
+  :class:`~biped_dcm.robot.stabilizer.AnkleAdmittance` on its CoP error (the
+  commanded ZMP, kept 10 mm inside the sole, against the measured CoP).
+
+Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
+sends them to the servos: force = kp (q_set - q) - kv q' inside each actuator's
+forcerange (the MJCF's gains, unchanged: kp 6000 N m/rad and kv 60 N m s/rad at hips and
+knees, 4000 and 30 at the ankles; the setpoint kept inside the joint range, the
+actuators' ctrlrange).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from biped_dcm.backends.mujoco_estimate import Estimate
+from biped_dcm.backends.mujoco_joint_level import JointCommand
+from biped_dcm.backends.mujoco_targets import TickTargets
+from biped_dcm.robot.model import RobotModel
+from biped_dcm.robot.stabilizer import (
+    AnkleAdmittance,
+    ComReference,
+    ForceDifference,
+    load_share,
+    tilt,
+)
+from biped_dcm.robot.static_torques import StaticTorques
+from biped_dcm.robot.wbc import SwingTask
+
+#: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
+COM_ADMITTANCE = 0.5
+#: How far inside the sole the CoP asked of a stance foot stays [m].
+COP_MARGIN = 0.01
+
+
+class PositionServos:
+    """The MJCF's position servos as the joint level, with the stabiliser (module doc).
+
+    Args:
+        model, data: the scene, its servos as in the MJCF (``MujocoSim`` with
+            ``joint_level = "position"``).
+        robot: the robot model (joint addresses).
+        omega: the LIP's natural frequency [1/s].
+        dt: the tick [s].
+        sole_half: half length and width of a sole [m].
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        robot: RobotModel,
+        omega: float,
+        dt: float,
+        sole_half: tuple[float, float],
+    ) -> None:
+        self.omega = omega
+        self.dt = dt
+        self.sole_half = sole_half
+        # Actuator i drives the joint at Pinocchio q index _pin_q[i].
+        joint_of = {int(model.actuator_trnid[i, 0]): i for i in range(model.nu)}
+        names = [model.joint(j).name for j in sorted(joint_of, key=joint_of.get)]
+        order = [robot.joint_names.index(n) for n in names]
+        self._pin_q = np.asarray(robot.pin_idx_q)[order]
+        self._order = np.asarray(order)
+        self._kp = model.actuator_gainprm[:, 0].copy()
+        self.static = StaticTorques(robot)
+        self._shares: dict[str, float] = {}
+        self._low = model.actuator_ctrlrange[:, 0].copy()
+        self._high = model.actuator_ctrlrange[:, 1].copy()
+        # The servos' torque of the step just taken (MuJoCo's actuator force, updated in
+        # place by mj_step2): what the judge compares with the motor limits.
+        self._tau = data.actuator_force
+        self.com: ComReference | None = None
+        self.force_difference = ForceDifference()
+        self.ankle = AnkleAdmittance()
+        self._cop_asked = np.zeros(2)
+
+    def targets(
+        self, tgt: TickTargets, est: Estimate, stance: tuple[str, ...], zmp: np.ndarray
+    ) -> TickTargets:
+        """The stabilised targets of the tick (module doc), from the estimate only."""
+        dt = self.dt
+        if self.com is None:
+            self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+        com_xy = self.com.update(zmp, est.cop, dt)
+        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+        rot_1, pos_1 = tgt.stance_pose
+        rot_2, pos_2 = tgt.swing_pose
+        if len(stance) == 2:
+            left_is_1 = tgt.stance == "left"
+            left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
+            fz_left, fz_right = est.foot_fz.tolist()
+            dz = self.force_difference.update(zmp, left, right, fz_left, fz_right, dt)
+            self.ankle.relax(dt)
+            share_right = load_share(zmp, left, right)
+            self._shares = {"left": 1.0 - share_right, "right": share_right}
+        else:
+            dz = self.force_difference.relax(dt)
+            self._shares = {stance[0]: 1.0}
+            centre = pos_1[:2]
+            hl, hw = self.sole_half
+            lim = np.array([hl - COP_MARGIN, hw - COP_MARGIN])
+            self._cop_asked[:] = centre + np.clip(np.asarray(zmp)[:2] - centre, -lim, lim)
+            roll, pitch = self.ankle.update(self._cop_asked, est.cop, dt).tolist()
+            rot_1 = tilt(roll, pitch) @ rot_1
+        half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz  # on limb 1's sole
+        pos_1 = pos_1 + np.array([0.0, 0.0, half])
+        pos_2 = pos_2 + np.array([0.0, 0.0, -half])
+        return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
+
+    def command(
+        self,
+        est: Estimate,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        stance: tuple[str, ...],
+        zmp: np.ndarray,
+        swing: SwingTask | None,
+    ) -> JointCommand:
+        """The joint setpoint [rad] to the servos, inside their ctrlrange; the CoP asked of
+        the feet is the commanded ZMP."""
+        tau = self.static.torques(q_ref, self._shares)[self._order]
+        ctrl = np.clip(q_ref[self._pin_q] + tau / self._kp, self._low, self._high)
+        if not math.isfinite(float(ctrl.sum())):
+            raise FloatingPointError("the joint setpoint is not finite")
+        return JointCommand(ctrl, self._tau, np.asarray(zmp, dtype=float))

@@ -1,0 +1,53 @@
+"""Static joint torques of a configuration: what the joints carry when the robot stands
+still at ``q`` with its weight shared between the stance soles.
+
+The floating-base gravity vector ``g(q)`` (Pinocchio) splits into base rows ``g_b`` (6)
+and joint rows ``g_j`` (12). With all the weight on one sole, its contact wrench ``f``
+(sole frame, world-aligned) balances the base rows, ``J_b^T f = g_b`` (``J_b``: the
+sole Jacobian's six base columns, invertible), and the joints carry
+``tau = g_j - J_j^T f``. With two soles, each one's single-sole solution weighted by its
+share of the load (the shares summing to one) balances the base as well.
+
+The position joint level adds ``tau / kp`` to the servos' setpoints (the servos' sag
+under the robot's weight, compensated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from biped_dcm.robot.model import SIDES, RobotModel
+
+
+class StaticTorques:
+    """Static joint torques (module doc).
+
+    Args:
+        robot: the robot model.
+    """
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self._idx_v = np.asarray(robot.pin_idx_v)
+
+    def torques(self, q: np.ndarray, shares: dict[str, float]) -> np.ndarray:
+        """``(12,)`` joint torques [N m] (``robot.joint_names`` order) at Pinocchio ``q``
+        with the load ``shares`` (side -> share, summing to one) on the soles."""
+        m, d = self.model, self.data
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        tau = g.copy()
+        for side in SIDES:
+            share = shares.get(side, 0.0)
+            if share <= 0.0:
+                continue
+            jac = pin.getFrameJacobian(
+                m, d, self.robot.sole_frame_ids[side], pin.LOCAL_WORLD_ALIGNED
+            )
+            f = np.linalg.solve(jac[:, :6].T, g[:6])
+            tau -= share * (jac.T @ f)
+        return tau[self._idx_v]
