@@ -154,8 +154,15 @@ KNOWN = {
     "plan": ["footsteps", "step_time", "double_support", "dcm_end", "initial_com"],
     "controller": ["kind", "b", "min_horizon", "clamp_zmp", "zmp_margin"],
     "sim": ["dt", "settle", "fall_dcm_error"],
-    "robot": ["stance_width", "swing_clearance", "weight_shift", "kp", "kd", "multibody_offset",
-              "joint_level"],
+    "robot": [
+        "stance_width",
+        "swing_clearance",
+        "weight_shift",
+        "kp",
+        "kd",
+        "multibody_offset",
+        "joint_level",
+    ],
     "expect": ["outcome", "dcm_error_max", "dcm_error_final", "recovery_time_max"],
     "push": ["start", "duration", "force", "body", "point"],
 }

@@ -51,6 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
     ap.add_argument("--directions", nargs="+", choices=list(DIRECTIONS), default=list(DIRECTIONS))
     ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    ap.add_argument(
+        "--joint-level",
+        choices=("torque", "position"),
+        default="torque",
+        help="the robot's [robot] joint_level (the point mass has none)",
+    )
     args = ap.parse_args(argv)
 
     from biped_dcm.scenario import load_scenario
@@ -64,11 +70,14 @@ def main(argv: list[str] | None = None) -> int:
         resolution=args.tolerance,
     )
     base = load_scenario(BASE)
+    robot = dataclasses.replace(base.robot, joint_level=args.joint_level)
     keys, calls = [], []
     for k in args.controllers:
         for d in args.directions:
             for b in args.backends:
                 sc = dataclasses.replace(base.with_controller(k), backend=b)
+                if b == "mujoco":
+                    sc = dataclasses.replace(sc, robot=robot)
                 keys.append((k, d, b))
                 calls.append((sc, settings, Case(DIRECTIONS[d], 0.4375, START, DURATION)))
     t0 = time.perf_counter()
@@ -76,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessEngine(min(args.jobs, len(calls)), stack) as engine:
         results = {keys[i]: row for i, row in engine.map_unordered(bisect_case, calls)}
     print(
+        f"joint level {args.joint_level} (robot); "
         f"0.1 s push at t = {START} s, single support of step 2; survived = no fall and "
         f"recovered; impulses in N s\n"
         f"{'controller':<12} {'direction':<9} "

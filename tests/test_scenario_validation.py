@@ -91,6 +91,10 @@ BAD = [
     ),
     (_with(ROBOT, "robot", "weight_shift = 1e-300"), "robot.weight_shift"),
     (_with(ROBOT, "controller", "zmp_margin = 0.06"), "controller.zmp_margin"),
+    (_with(ROBOT, "robot", 'joint_level = "velocity"'), "robot.joint_level"),
+    (_with(ROBOT, "robot", "joint_level = 1"), "robot.joint_level"),
+    (_with(ROBOT, "robot", 'joint_level = "position"\nkp = 300.0'), "robot.kp"),
+    (_with(ROBOT, "robot", 'joint_level = "position"\nkd = 30.0'), "robot.kd"),
 ]
 
 

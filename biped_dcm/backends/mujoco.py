@@ -45,7 +45,6 @@ from biped_dcm.backends.mujoco_estimate import (
     make_estimator,
 )
 from biped_dcm.backends.mujoco_joint_level import JointLevel, TorqueQP
-from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_judge import (
     LOW_BODY_HEIGHT,
     PELVIS_MIN_HEIGHT,
@@ -61,6 +60,7 @@ from biped_dcm.backends.mujoco_phase import (
     SupportPhase,
     WeightShift,
 )
+from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_targets import Targets
 from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry

@@ -5,17 +5,21 @@ sensors realises the ZMP command (:mod:`biped_dcm.robot.stabilizer`).
 Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrites the
 tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
 
+- the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
+  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`), on one
+  foot kept :data:`COP_MARGIN` inside its sole;
 - COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
-  driven by the commanded ZMP, with the COM admittance on the measured ZMP error), at
-  the plan's height;
+  driven by that CoP minus the offset, with the COM admittance on the measured CoP
+  error), at the plan's height;
 - both feet on the ground: the soles' setpoint heights ``+-dz/2`` of
   :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``);
 - one foot on the ground: its sole's setpoint turned by
-  :class:`~biped_dcm.robot.stabilizer.AnkleAdmittance` on its CoP error (the
-  commanded ZMP, kept 10 mm inside the sole, against the measured CoP).
+  :class:`~biped_dcm.robot.stabilizer.AnkleAdmittance` on its CoP error.
 
 Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
-sends them to the servos: force = kp (q_set - q) - kv q' inside each actuator's
+sends ``q_set = q_ref + (tau_static + kv v_ref) / kp`` to the servos (the static torques of
+:class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity):
+force = kp (q_set - q) - kv q' inside each actuator's
 forcerange (the MJCF's gains, unchanged: kp 6000 N m/rad and kv 60 N m s/rad at hips and
 knees, 4000 and 30 at the ankles; the setpoint kept inside the joint range, the
 actuators' ctrlrange).
@@ -32,6 +36,7 @@ from biped_dcm.backends.mujoco_estimate import Estimate
 from biped_dcm.backends.mujoco_joint_level import JointCommand
 from biped_dcm.backends.mujoco_targets import TickTargets
 from biped_dcm.robot.model import RobotModel
+from biped_dcm.robot.reference_dynamics import MultibodyOffset, StaticTorques
 from biped_dcm.robot.stabilizer import (
     AnkleAdmittance,
     ComReference,
@@ -39,11 +44,10 @@ from biped_dcm.robot.stabilizer import (
     load_share,
     tilt,
 )
-from biped_dcm.robot.static_torques import StaticTorques
 from biped_dcm.robot.wbc import SwingTask
 
 #: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
-COM_ADMITTANCE = 0.5
+COM_ADMITTANCE = 0.2
 #: How far inside the sole the CoP asked of a stance foot stays [m].
 COP_MARGIN = 0.01
 
@@ -78,8 +82,12 @@ class PositionServos:
         order = [robot.joint_names.index(n) for n in names]
         self._pin_q = np.asarray(robot.pin_idx_q)[order]
         self._order = np.asarray(order)
+        self._pin_v = np.asarray(robot.pin_idx_v)[order]
         self._kp = model.actuator_gainprm[:, 0].copy()
+        self._kv = -model.actuator_biasprm[:, 2].copy()
         self.static = StaticTorques(robot)
+        self.offset = MultibodyOffset(robot, dt)
+        self._offset = np.zeros(2)  # of the last tick's setpoint motion
         self._shares: dict[str, float] = {}
         self._low = model.actuator_ctrlrange[:, 0].copy()
         self._high = model.actuator_ctrlrange[:, 1].copy()
@@ -98,31 +106,45 @@ class PositionServos:
         dt = self.dt
         if self.com is None:
             self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
-        com_xy = self.com.update(zmp, est.cop, dt)
-        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
         rot_1, pos_1 = tgt.stance_pose
         rot_2, pos_2 = tgt.swing_pose
+        # The CoP asked of the feet: the commanded ZMP plus the multibody offset, on one
+        # foot kept inside its sole; the COM reference's LIP ZMP is that CoP minus the
+        # offset (the CoP the feet can realise decides how the COM may accelerate).
+        cop = np.asarray(zmp, dtype=float)[:2] + self._offset
+        if len(stance) == 1:
+            cop = self._inside_sole(cop, rot_1, pos_1)
+        self._cop_asked[:] = cop
+        com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
+        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
         if len(stance) == 2:
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
             fz_left, fz_right = est.foot_fz.tolist()
-            dz = self.force_difference.update(zmp, left, right, fz_left, fz_right, dt)
+            dz = self.force_difference.update(cop, left, right, fz_left, fz_right, dt)
             self.ankle.relax(dt)
-            share_right = load_share(zmp, left, right)
+            share_right = load_share(cop, left, right)
             self._shares = {"left": 1.0 - share_right, "right": share_right}
         else:
             dz = self.force_difference.relax(dt)
             self._shares = {stance[0]: 1.0}
-            centre = pos_1[:2]
-            hl, hw = self.sole_half
-            lim = np.array([hl - COP_MARGIN, hw - COP_MARGIN])
-            self._cop_asked[:] = centre + np.clip(np.asarray(zmp)[:2] - centre, -lim, lim)
-            roll, pitch = self.ankle.update(self._cop_asked, est.cop, dt).tolist()
+            roll, pitch = self.ankle.update(cop, est.cop, dt).tolist()
             rot_1 = tilt(roll, pitch) @ rot_1
         half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz  # on limb 1's sole
         pos_1 = pos_1 + np.array([0.0, 0.0, half])
         pos_2 = pos_2 + np.array([0.0, 0.0, -half])
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
+
+    def _inside_sole(self, p: np.ndarray, rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """``p`` (2,) [m] moved into the sole of pose ``(rot, centre)``, COP_MARGIN inside
+        its edges (in the sole's own axes)."""
+        hl, hw = self.sole_half
+        axes = rot[:2, :2]  # the sole's x and y axes in the world (columns)
+        local = axes.T @ (p - centre[:2])
+        local = np.clip(
+            local, (-hl + COP_MARGIN, -hw + COP_MARGIN), (hl - COP_MARGIN, hw - COP_MARGIN)
+        )
+        return centre[:2] + axes @ local
 
     def command(
         self,
@@ -136,7 +158,9 @@ class PositionServos:
         """The joint setpoint [rad] to the servos, inside their ctrlrange; the CoP asked of
         the feet is the commanded ZMP."""
         tau = self.static.torques(q_ref, self._shares)[self._order]
-        ctrl = np.clip(q_ref[self._pin_q] + tau / self._kp, self._low, self._high)
+        ff = tau + self._kv * v_ref[self._pin_v]
+        ctrl = np.clip(q_ref[self._pin_q] + ff / self._kp, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
-        return JointCommand(ctrl, self._tau, np.asarray(zmp, dtype=float))
+        self._offset = self.offset.update(q_ref, v_ref)
+        return JointCommand(ctrl, self._tau, self._cop_asked.copy())

@@ -1,5 +1,7 @@
-"""Static joint torques of a configuration: what the joints carry when the robot stands
-still at ``q`` with its weight shared between the stance soles.
+"""Dynamics of the joint setpoint, for the position joint level (Pinocchio).
+
+:class:`StaticTorques`: what the joints carry when the robot stands still at ``q`` with
+its weight shared between the stance soles.
 
 The floating-base gravity vector ``g(q)`` (Pinocchio) splits into base rows ``g_b`` (6)
 and joint rows ``g_j`` (12). With all the weight on one sole, its contact wrench ``f``
@@ -10,13 +12,21 @@ share of the load (the shares summing to one) balances the base as well.
 
 The position joint level adds ``tau / kp`` to the servos' setpoints (the servos' sag
 under the robot's weight, compensated).
+
+:class:`MultibodyOffset`: the CoP shift ``(e_z x dL/dt) / (m g)`` of the setpoint motion's
+centroidal angular momentum ``L`` (about the COM): with it the COM obeys the LIP of ZMP
+``p`` when the feet's CoP is at ``p`` plus the shift. ``dL/dt`` is the difference of
+``L(q_ref, v_ref)`` over a tick, low-pass filtered (time constant ``filter``).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
+from biped_dcm.lip import GRAVITY
 from biped_dcm.robot.model import SIDES, RobotModel
 
 
@@ -51,3 +61,32 @@ class StaticTorques:
             f = np.linalg.solve(jac[:, :6].T, g[:6])
             tau -= share * (jac.T @ f)
         return tau[self._idx_v]
+
+
+class MultibodyOffset:
+    """The multibody CoP offset of the setpoint motion (module doc).
+
+    Args:
+        robot: the robot model.
+        dt: the tick [s].
+        filter: time constant of the dL/dt low-pass filter [s] (> 0).
+    """
+
+    def __init__(self, robot: RobotModel, dt: float, filter: float = 0.01) -> None:
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.dt = dt
+        self.alpha = -math.expm1(-dt / filter)
+        self.weight = float(sum(i.mass for i in self.model.inertias)) * GRAVITY
+        self._last: np.ndarray | None = None
+        self.ldot = np.zeros(3)
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The offset (2,) [m], world frame, after this tick's setpoint ``q``, ``v``."""
+        hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        ang = np.array(hg.angular)
+        if self._last is not None:
+            raw = (ang - self._last) / self.dt
+            self.ldot += self.alpha * (raw - self.ldot)
+        self._last = ang
+        return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
