@@ -132,7 +132,7 @@ class MujocoBackend:
         self.joint_level: JointLevel = (
             TorqueQP(self.wbc)
             if rs.joint_level == "torque"
-            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half)
+            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase)
         )
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)

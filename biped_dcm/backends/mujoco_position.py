@@ -6,11 +6,12 @@ Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrit
 tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
 
 - the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
-  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`), on one
-  foot kept :data:`COP_MARGIN` inside its sole;
+  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`), kept
+  :data:`COP_MARGIN` inside the support polygon of the stance soles;
 - COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
   driven by that CoP minus the offset, with the COM admittance on the measured CoP
-  error), at the plan's height;
+  error), plus :data:`COM_FEEDBACK` times the reference minus the estimated COM, at the
+  plan's height;
 - both feet on the ground: the soles' setpoint heights ``+-dz/2`` of
   :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``);
 - one foot on the ground: its sole's setpoint turned by
@@ -34,6 +35,7 @@ import numpy as np
 
 from biped_dcm.backends.mujoco_estimate import Estimate
 from biped_dcm.backends.mujoco_joint_level import JointCommand
+from biped_dcm.backends.mujoco_phase import SupportPhase
 from biped_dcm.backends.mujoco_targets import TickTargets
 from biped_dcm.robot.model import RobotModel
 from biped_dcm.robot.reference_dynamics import MultibodyOffset, StaticTorques
@@ -45,10 +47,16 @@ from biped_dcm.robot.stabilizer import (
     tilt,
 )
 from biped_dcm.robot.wbc import SwingTask
+from biped_dcm.support import SupportPolygon
 
 #: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
 COM_ADMITTANCE = 0.2
-#: How far inside the sole the CoP asked of a stance foot stays [m].
+#: COM position feedback [-]: the IK's COM target is the reference plus this times the
+#: reference minus the estimated COM (the body's tilt on its soles, which the IK does not
+#: see, taken out; lower gains let the robot tip at the support exchanges, a filtered
+#: error makes the loop oscillate).
+COM_FEEDBACK = 5.0
+#: How far inside the support polygon the CoP asked of the feet stays [m].
 COP_MARGIN = 0.01
 
 
@@ -62,6 +70,7 @@ class PositionServos:
         omega: the LIP's natural frequency [1/s].
         dt: the tick [s].
         sole_half: half length and width of a sole [m].
+        phase: the support phase (where the soles landed: the support polygons).
     """
 
     def __init__(
@@ -72,6 +81,7 @@ class PositionServos:
         omega: float,
         dt: float,
         sole_half: tuple[float, float],
+        phase: SupportPhase,
     ) -> None:
         self.omega = omega
         self.dt = dt
@@ -98,6 +108,10 @@ class PositionServos:
         self.force_difference = ForceDifference()
         self.ankle = AnkleAdmittance()
         self._cop_asked = np.zeros(2)
+        self._landed = phase.landed
+        self._polygon_of = phase.polygon_of
+        self._polygon_key: tuple | None = None
+        self._polygon_cache: SupportPolygon | None = None
 
     def targets(
         self, tgt: TickTargets, est: Estimate, stance: tuple[str, ...], zmp: np.ndarray
@@ -112,10 +126,10 @@ class PositionServos:
         # foot kept inside its sole; the COM reference's LIP ZMP is that CoP minus the
         # offset (the CoP the feet can realise decides how the COM may accelerate).
         cop = np.asarray(zmp, dtype=float)[:2] + self._offset
-        if len(stance) == 1:
-            cop = self._inside_sole(cop, rot_1, pos_1)
+        cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
         com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
+        com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
         com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
         if len(stance) == 2:
             left_is_1 = tgt.stance == "left"
@@ -135,16 +149,14 @@ class PositionServos:
         pos_2 = pos_2 + np.array([0.0, 0.0, -half])
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
 
-    def _inside_sole(self, p: np.ndarray, rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
-        """``p`` (2,) [m] moved into the sole of pose ``(rot, centre)``, COP_MARGIN inside
-        its edges (in the sole's own axes)."""
-        hl, hw = self.sole_half
-        axes = rot[:2, :2]  # the sole's x and y axes in the world (columns)
-        local = axes.T @ (p - centre[:2])
-        local = np.clip(
-            local, (-hl + COP_MARGIN, -hw + COP_MARGIN), (hl - COP_MARGIN, hw - COP_MARGIN)
-        )
-        return centre[:2] + axes @ local
+    def _polygon(self, stance: tuple[str, ...]) -> SupportPolygon:
+        """The support polygon of the ``stance`` soles where they landed (kept while
+        neither the stance nor a landing changes)."""
+        key = (stance, *(self._landed[side].translation.tobytes() for side in stance))
+        if key != self._polygon_key:
+            self._polygon_cache = self._polygon_of(stance)
+            self._polygon_key = key
+        return self._polygon_cache
 
     def command(
         self,
