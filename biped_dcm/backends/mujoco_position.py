@@ -6,8 +6,9 @@ Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrit
 tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
 
 - the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
-  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`), kept
-  :data:`COP_MARGIN` inside the support polygon of the stance soles;
+  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`, at most
+  :data:`OFFSET_MAX`), kept :data:`COP_MARGIN` inside the support polygon of the stance
+  soles;
 - COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
   driven by that CoP minus the offset, with the COM admittance on the measured CoP
   error), plus :data:`COM_FEEDBACK` times the reference minus the estimated COM, at the
@@ -56,8 +57,14 @@ COM_ADMITTANCE = 0.2
 #: see, taken out; lower gains let the robot tip at the support exchanges, a filtered
 #: error makes the loop oscillate).
 COM_FEEDBACK = 5.0
-#: How far inside the support polygon the CoP asked of the feet stays [m].
-COP_MARGIN = 0.01
+#: Largest multibody offset used, per axis [m]: at contact switches the IK's re-solve
+#: jolts the setpoint velocity and with it the angular momentum; beyond half a sole's
+#: length an offset is that jolt, not the motion's.
+OFFSET_MAX = 0.1
+#: How far inside the support polygon the CoP asked of the feet stays [m]: the CoP the
+#: robot realises departs from the asked one by some centimetres (the body's tilt on its
+#: soles, the offset's lag), and a realised CoP at an edge tips the sole.
+COP_MARGIN = 0.045
 
 
 class PositionServos:
@@ -122,8 +129,8 @@ class PositionServos:
             self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
         rot_1, pos_1 = tgt.stance_pose
         rot_2, pos_2 = tgt.swing_pose
-        # The CoP asked of the feet: the commanded ZMP plus the multibody offset, on one
-        # foot kept inside its sole; the COM reference's LIP ZMP is that CoP minus the
+        # The CoP asked of the feet: the commanded ZMP plus the multibody offset, kept
+        # inside the support polygon; the COM reference's LIP ZMP is that CoP minus the
         # offset (the CoP the feet can realise decides how the COM may accelerate).
         cop = np.asarray(zmp, dtype=float)[:2] + self._offset
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
@@ -167,12 +174,12 @@ class PositionServos:
         zmp: np.ndarray,
         swing: SwingTask | None,
     ) -> JointCommand:
-        """The joint setpoint [rad] to the servos, inside their ctrlrange; the CoP asked of
-        the feet is the commanded ZMP."""
+        """The joint setpoint [rad] with the feed-forward (module doc) to the servos, inside
+        their ctrlrange; the CoP asked of the feet as :attr:`JointCommand.cop`."""
         tau = self.static.torques(q_ref, self._shares)[self._order]
         ff = tau + self._kv * v_ref[self._pin_v]
         ctrl = np.clip(q_ref[self._pin_q] + ff / self._kp, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
-        self._offset = self.offset.update(q_ref, v_ref)
+        self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)
         return JointCommand(ctrl, self._tau, self._cop_asked.copy())
