@@ -163,3 +163,21 @@ def test_position_joint_level_walks_the_steps_and_its_fall_is_detected(tmp_path)
     assert all(e is not None and e < 0.015 for e in errors), errors
     assert r["metrics"]["torque_limit_ratio_max"] <= 1.0 + 1e-9
     assert r["fell"] and r["fall_time"] > 4.0 and r["fall_cause"] == "sole_tipping"
+
+
+def test_results_robot_object_is_the_resolved_robot_table_and_null_on_the_point_mass(tmp_path):
+    """``robot`` in the results: null on the point mass; on the robot the resolved
+    ``[robot]`` table, ``joint_level`` defaulting to ``"torque"``."""
+    import dataclasses
+    import json
+
+    from biped_dcm.cli import main
+    from biped_dcm.scenario import load_scenario
+
+    out = tmp_path / "out"
+    path = ROOT / "scenarios" / "paper_fig5_open_loop.toml"
+    assert main(["run", str(path), "--out", str(out), "--no-rrd", "--quiet"]) == 0
+    assert json.loads((out / "paper_fig5_open_loop.json").read_text())["robot"] is None
+    robot = load_scenario(ROOT / "scenarios" / "walk_section4_tracking.toml").robot
+    assert robot.joint_level == "torque"
+    assert set(dataclasses.asdict(robot)) >= {"joint_level", "kp", "kd", "stance_width"}
