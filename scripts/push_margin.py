@@ -70,6 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument("--stepping", choices=("off", "on", "both"), default="off")
     ap.add_argument("--starts", nargs="+", type=float, default=[START], help="push starts [s]")
+    ap.add_argument(
+        "--joint-level",
+        choices=("torque", "position"),
+        default="torque",
+        help="the robot's [robot] joint_level (the point mass has none)",
+    )
     args = ap.parse_args(argv)
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
@@ -86,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     base = load_scenario(BASE)
     ss_start = base.plan.step_time + base.plan.double_support  # second step's single support
     ss_len = base.plan.step_time - base.plan.double_support
+    robot = dataclasses.replace(base.robot, joint_level=args.joint_level)
     # Columns: (backend, estimator or None on the point mass, stepping on).
     columns = [
         (b, e, m)
@@ -104,7 +111,9 @@ def main(argv: list[str] | None = None) -> int:
                     )
                     if e is not None:
                         sc = dataclasses.replace(
-                            sc, sensing=dataclasses.replace(sc.sensing, estimator=e)
+                            sc,
+                            sensing=dataclasses.replace(sc.sensing, estimator=e),
+                            robot=robot,
                         )
                     phase = (start - ss_start) / ss_len
                     keys.append((k, d, start, b, e, m))
@@ -118,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         for b, e, m in columns
     ]
     print(
+        f"joint level {args.joint_level} (robot); "
         "0.1 s push in the second step of the section-4 walk; survived = no fall and "
         f"recovered; impulses in N s\n"
         f"{'controller':<12} {'direction':<9} "

@@ -103,6 +103,10 @@ BAD = [
     (_with(BASE, "stepping", "ankle_share = 2.0"), "stepping.ankle_share"),
     (_with(BASE, "stepping", "swing_speed_max = -1.0"), "stepping.swing_speed_max"),
     (_with(BASE, "stepping", "gait = 1.0"), "stepping.gait"),
+    (_with(ROBOT, "robot", 'joint_level = "velocity"'), "robot.joint_level"),
+    (_with(ROBOT, "robot", "joint_level = 1"), "robot.joint_level"),
+    (_with(ROBOT, "robot", 'joint_level = "position"\nkp = 300.0'), "robot.kp"),
+    (_with(ROBOT, "robot", 'joint_level = "position"\nkd = 30.0'), "robot.kd"),
 ]
 
 

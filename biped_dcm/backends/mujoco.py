@@ -61,6 +61,7 @@ from biped_dcm.backends.mujoco_phase import (
     SupportPhase,
     WeightShift,
 )
+from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
 from biped_dcm.backends.mujoco_targets import Targets
@@ -130,7 +131,11 @@ class MujocoBackend:
             self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),
         )  # fmt: skip
-        self.joint_level: JointLevel = TorqueQP(self.wbc)
+        self.joint_level: JointLevel = (
+            TorqueQP(self.wbc)
+            if rs.joint_level == "torque"
+            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase)
+        )
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)
         self.metrics = RunMetrics()
@@ -269,6 +274,7 @@ class MujocoBackend:
         t = self.t if judged else None
         c0 = time.perf_counter()
         tgt = self.targets.build(self.t, support, est)
+        tgt = self.joint_level.targets(tgt, est, support.stance, zmp)
         res = self.ik.solve_trusted(
             tgt.stance, *tgt.stance_pose, tgt.com, *tgt.swing_pose, self.q_ref, t
         )
@@ -352,7 +358,7 @@ class MujocoBackend:
         if tick % DRAW_EVERY == 0:
             self._sampler.sample(d, self._ch_poses[tick])
         self._ch_q[tick] = d.qpos[self._qpos_joints]
-        self._ch_tau[tick] = d.ctrl
+        self._ch_tau[tick] = d.actuator_force
         self._ch_fz[tick] = self.sensors.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
         est = self.estimator

@@ -1,0 +1,185 @@
+"""The position joint level (``[robot] joint_level = "position"``): the IK's joint
+setpoint goes to the MJCF's own position servos, and a stabiliser on the sole force
+sensors realises the ZMP command (:mod:`biped_dcm.robot.stabilizer`).
+
+Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrites the
+tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
+
+- the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
+  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`, at most
+  :data:`OFFSET_MAX`), kept :data:`COP_MARGIN` inside the support polygon of the stance
+  soles;
+- COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
+  driven by that CoP minus the offset, with the COM admittance on the measured CoP
+  error), plus :data:`COM_FEEDBACK` times the reference minus the estimated COM, at the
+  plan's height;
+- both feet on the ground: the soles' setpoint heights ``+-dz/2`` of
+  :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``);
+- one foot on the ground: its sole's setpoint turned by
+  :class:`~biped_dcm.robot.stabilizer.AnkleAdmittance` on its CoP error.
+
+Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
+sends ``q_set = q_ref + (tau_static + kv v_ref) / kp`` to the servos (the static torques of
+:class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity):
+force = kp (q_set - q) - kv q' inside each actuator's
+forcerange (the MJCF's gains, unchanged: kp 6000 N m/rad and kv 60 N m s/rad at hips and
+knees, 4000 and 30 at the ankles; the setpoint kept inside the joint range, the
+actuators' ctrlrange).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from biped_dcm.backends.mujoco_estimate import Estimate
+from biped_dcm.backends.mujoco_joint_level import JointCommand
+from biped_dcm.backends.mujoco_phase import SupportPhase
+from biped_dcm.backends.mujoco_targets import TickTargets
+from biped_dcm.robot.model import RobotModel
+from biped_dcm.robot.reference_dynamics import MultibodyOffset, StaticTorques
+from biped_dcm.robot.stabilizer import (
+    AnkleAdmittance,
+    ComReference,
+    ForceDifference,
+    load_share,
+    tilt,
+)
+from biped_dcm.robot.wbc import SwingTask
+from biped_dcm.support import SupportPolygon
+
+#: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
+COM_ADMITTANCE = 0.2
+#: COM position feedback [-]: the IK's COM target is the reference plus this times the
+#: reference minus the estimated COM (the body's tilt on its soles, which the IK does not
+#: see, taken out; lower gains let the robot tip at the support exchanges, a filtered
+#: error makes the loop oscillate).
+COM_FEEDBACK = 5.0
+#: Largest multibody offset used, per axis [m]: at contact switches the IK's re-solve
+#: jolts the setpoint velocity and with it the angular momentum; beyond half a sole's
+#: length an offset is that jolt, not the motion's.
+OFFSET_MAX = 0.1
+#: How far inside the support polygon the CoP asked of the feet stays [m]: the CoP the
+#: robot realises departs from the asked one by some centimetres (the body's tilt on its
+#: soles, the offset's lag), and a realised CoP at an edge tips the sole.
+COP_MARGIN = 0.045
+
+
+class PositionServos:
+    """The MJCF's position servos as the joint level, with the stabiliser (module doc).
+
+    Args:
+        model, data: the scene, its servos as in the MJCF (``MujocoSim`` with
+            ``joint_level = "position"``).
+        robot: the robot model (joint addresses).
+        omega: the LIP's natural frequency [1/s].
+        dt: the tick [s].
+        sole_half: half length and width of a sole [m].
+        phase: the support phase (where the soles landed: the support polygons).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        robot: RobotModel,
+        omega: float,
+        dt: float,
+        sole_half: tuple[float, float],
+        phase: SupportPhase,
+    ) -> None:
+        self.omega = omega
+        self.dt = dt
+        self.sole_half = sole_half
+        # Actuator i drives the joint at Pinocchio q index _pin_q[i].
+        joint_of = {int(model.actuator_trnid[i, 0]): i for i in range(model.nu)}
+        names = [model.joint(j).name for j in sorted(joint_of, key=joint_of.get)]
+        order = [robot.joint_names.index(n) for n in names]
+        self._pin_q = np.asarray(robot.pin_idx_q)[order]
+        self._order = np.asarray(order)
+        self._pin_v = np.asarray(robot.pin_idx_v)[order]
+        self._kp = model.actuator_gainprm[:, 0].copy()
+        self._kv = -model.actuator_biasprm[:, 2].copy()
+        self.static = StaticTorques(robot)
+        self.offset = MultibodyOffset(robot, dt)
+        self._offset = np.zeros(2)  # of the last tick's setpoint motion
+        self._shares: dict[str, float] = {}
+        self._low = model.actuator_ctrlrange[:, 0].copy()
+        self._high = model.actuator_ctrlrange[:, 1].copy()
+        # The servos' torque of the step just taken (MuJoCo's actuator force, updated in
+        # place by mj_step2): what the judge compares with the motor limits.
+        self._tau = data.actuator_force
+        self.com: ComReference | None = None
+        self.force_difference = ForceDifference()
+        self.ankle = AnkleAdmittance()
+        self._cop_asked = np.zeros(2)
+        self._landed = phase.landed
+        self._polygon_of = phase.polygon_of
+        self._polygon_key: tuple | None = None
+        self._polygon_cache: SupportPolygon | None = None
+
+    def targets(
+        self, tgt: TickTargets, est: Estimate, stance: tuple[str, ...], zmp: np.ndarray
+    ) -> TickTargets:
+        """The stabilised targets of the tick (module doc), from the estimate only."""
+        dt = self.dt
+        if self.com is None:
+            self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+        rot_1, pos_1 = tgt.stance_pose
+        rot_2, pos_2 = tgt.swing_pose
+        # The CoP asked of the feet: the commanded ZMP plus the multibody offset, kept
+        # inside the support polygon; the COM reference's LIP ZMP is that CoP minus the
+        # offset (the CoP the feet can realise decides how the COM may accelerate).
+        cop = np.asarray(zmp, dtype=float)[:2] + self._offset
+        cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
+        self._cop_asked[:] = cop
+        com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
+        com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
+        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+        if len(stance) == 2:
+            left_is_1 = tgt.stance == "left"
+            left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
+            fz_left, fz_right = est.foot_fz.tolist()
+            dz = self.force_difference.update(cop, left, right, fz_left, fz_right, dt)
+            self.ankle.relax(dt)
+            share_right = load_share(cop, left, right)
+            self._shares = {"left": 1.0 - share_right, "right": share_right}
+        else:
+            dz = self.force_difference.relax(dt)
+            self._shares = {stance[0]: 1.0}
+            roll, pitch = self.ankle.update(cop, est.cop, dt).tolist()
+            rot_1 = tilt(roll, pitch) @ rot_1
+        half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz  # on limb 1's sole
+        pos_1 = pos_1 + np.array([0.0, 0.0, half])
+        pos_2 = pos_2 + np.array([0.0, 0.0, -half])
+        return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
+
+    def _polygon(self, stance: tuple[str, ...]) -> SupportPolygon:
+        """The support polygon of the ``stance`` soles where they landed (kept while
+        neither the stance nor a landing changes)."""
+        key = (stance, *(self._landed[side].translation.tobytes() for side in stance))
+        if key != self._polygon_key:
+            self._polygon_cache = self._polygon_of(stance)
+            self._polygon_key = key
+        return self._polygon_cache
+
+    def command(
+        self,
+        est: Estimate,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        stance: tuple[str, ...],
+        zmp: np.ndarray,
+        swing: SwingTask | None,
+    ) -> JointCommand:
+        """The joint setpoint [rad] with the feed-forward (module doc) to the servos, inside
+        their ctrlrange; the CoP asked of the feet as :attr:`JointCommand.cop`."""
+        tau = self.static.torques(q_ref, self._shares)[self._order]
+        ff = tau + self._kv * v_ref[self._pin_v]
+        ctrl = np.clip(q_ref[self._pin_q] + ff / self._kp, self._low, self._high)
+        if not math.isfinite(float(ctrl.sum())):
+            raise FloatingPointError("the joint setpoint is not finite")
+        self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)
+        return JointCommand(ctrl, self._tau, self._cop_asked.copy())
