@@ -81,7 +81,11 @@ __all__ = [
 
 # Status codes of tick.
 OK = 0
-MISS = 1  # the guessed active set (and its correction) was not the optimum
+MISS = 1  # the guessed active set (and its corrections) was not the optimum
+#: Active sets tried per tick before the fallback solver: last tick's, then corrections
+#: of it (qp_active_set.solve_on_states). With noisy sensed state the contact corners'
+#: states change often; each correction costs one KKT solve, the fallback ~10 of them.
+MAX_GUESSES = 8
 BAD_HULL = 2  # the stance corners' hull has no area (no support polygon)
 
 
@@ -265,7 +269,7 @@ def tick(
     torque_rows(M, nle, v, k.damping, s.JcT, k.torque_min, k.torque_max, s.D, s.d_lo, s.d_hi)
     if not solve_on_states(
         s.Hd, s.gd, s.A, s.b, s.D, s.d_lo, s.d_hi, s.states, s.tstates, k.mu, k.force_weight,
-        s.x, s.y, s.z, s.w, 2,
+        s.x, s.y, s.z, s.w, MAX_GUESSES,
     ):  # fmt: skip
         return MISS
     _finish(k, s, M, nle, Ag, dAg, v)
