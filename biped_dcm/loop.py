@@ -142,10 +142,6 @@ def _check_robot_start(scenario: Scenario) -> None:
         )
 
 
-#: Ticks between two questions to ``run_scenario``'s ``stop_when``.
-STOP_EVERY = 10
-
-
 def run_scenario(
     scenario: Scenario,
     recorder,
@@ -163,9 +159,9 @@ def run_scenario(
         progress: called now and then with (sim time, total sim time) [s].
         backend: the world to run in, built for this scenario and its plan
             (:func:`build_plan`), not yet run; default :func:`make_backend`'s.
-        stop_when: asked every :data:`STOP_EVERY` ticks with the log so far and the backend;
-            a text (why) ends the run there, as a run that reached its end
-            (:attr:`RunLog.stopped_early`); ``None`` goes on.
+        stop_when: asked after every tick (it keeps its own pace) with the log so far
+            and the backend; a text (why) ends the run there, as a run that reached its
+            end (:attr:`RunLog.stopped_early`); ``None`` goes on.
 
     A solver failure mid-run (any :class:`~biped_dcm.errors.BipedDCMError`) ends the
     run. It is a fall when the backend finds a physical cause for it (a sole tipping,
@@ -301,7 +297,7 @@ def run_scenario(
             if (tick + 1) % RECORD_BLOCK == 0:
                 plots.copy(tick + 1)
                 rec.maybe_flush(tick + 1)
-            if stop_when is not None and (tick + 1) % STOP_EVERY == 0:
+            if stop_when is not None:
                 why = stop_when(log, backend)
                 if why is not None:
                     log.stopped_early = why

@@ -56,8 +56,7 @@ def _recovery(
         return None, "no tick after the push's end (before the next push or the run's end)"
     broken = first_violation(series, spec, i0, i1)
     if broken is not None:
-        name, key, tick = broken
-        _, _, what, scale, unit = next(c for c in _RECOVERY_CHECKS if c[0] == name)
+        (name, key, what, scale, unit), tick = broken
         peak = scale * float(np.max(series[name][i0:i1]))
         return None, (
             f"{what} {peak:.3g} {unit}, over recovery.{key} = "
@@ -82,14 +81,14 @@ def dcm_error(log: RunLog, start: int, stop: int) -> np.ndarray:
 
 def first_violation(series: dict, spec: RecoverySpec, start: int, stop: int):
     """The first of the feet's recovery conditions broken on ticks ``[start, stop)`` of
-    the per-tick ``series``: ``(series name, recovery key, tick)`` or ``None``."""
-    for name, key, *_ in _RECOVERY_CHECKS:
-        values = series.get(name)
+    the per-tick ``series``: ``(its _RECOVERY_CHECKS row, tick)`` or ``None``."""
+    for check in _RECOVERY_CHECKS:
+        values = series.get(check[0])
         if values is None:
             continue
-        over = np.nonzero(values[start:stop] > getattr(spec, key))[0]
+        over = np.nonzero(values[start:stop] > getattr(spec, check[1]))[0]
         if len(over):
-            return name, key, start + int(over[0])
+            return check, start + int(over[0])
     return None
 
 

@@ -59,7 +59,7 @@ class PushDecided:
         series = backend.run_series() if hasattr(backend, "run_series") else {}
         broken = first_violation(series, self.spec, self.first, n)
         if broken is not None:
-            _, key, tick = broken
+            (_, key, *_), tick = broken
             return f"not recovered: recovery.{key} broken at t = {tick * self.dt:.3f} s"
         start = n - self.hold_ticks
         if start < self.after:
