@@ -456,13 +456,21 @@ def test_estimate_errors_are_zero_for_the_truth_and_measure_offsets():
     truth = EstimateErrors()
     quat_wxyz = np.array([math.cos(0.1), math.sin(0.1), 0.0, 0.0])  # 0.2 rad about x
     quat_xyzw = quat_wxyz[[1, 2, 3, 0]]
-    for _ in range(3):
-        truth.update([0.1, 0.2], [0.1, 0.2, 0.5], quat_xyzw, [0.1, 0.2], [0.1, 0.2, 0.5], quat_wxyz)
+    truth.add([[0.1, 0.2]] * 3, [[0.1, 0.2, 0.5]] * 3, [quat_xyzw] * 3, [[0.1, 0.2]] * 3,
+              [[0.1, 0.2, 0.5]] * 3, [quat_wxyz] * 3)  # fmt: skip
     assert all(v == 0.0 for v in truth.metrics().values())
     off = EstimateErrors()
     level = np.array([0.0, 0.0, 0.0, 1.0])
-    off.update([0.103, 0.204], [0.1, 0.2, 0.51], level, [0.1, 0.2], [0.1, 0.2, 0.5], quat_wxyz)
-    off.update([0.1, 0.2], [0.1, 0.2, 0.5], level, [0.1, 0.2], [0.1, 0.2, 0.5], [1, 0, 0, 0])
+    e_dcm, e_com, tilt = off.add(
+        [[0.103, 0.204], [0.1, 0.2]],
+        [[0.1, 0.2, 0.51], [0.1, 0.2, 0.5]],
+        [level, level],
+        [[0.1, 0.2], [0.1, 0.2]],
+        [[0.1, 0.2, 0.5], [0.1, 0.2, 0.5]],
+        [quat_wxyz, [1, 0, 0, 0]],
+    )
+    assert e_dcm == pytest.approx([0.005, 0.0]) and e_com == pytest.approx([0.01, 0.0])
+    assert tilt == pytest.approx([0.2, 0.0])
     m = off.metrics()
     assert m["estimate_dcm_error_max"] == pytest.approx(0.005)
     assert m["estimate_dcm_error_rms"] == pytest.approx(0.005 / math.sqrt(2))

@@ -73,8 +73,8 @@ from biped_dcm.robot.ik import IKTargets, WholeBodyIK
 from biped_dcm.robot.limits import joint_level_limits
 from biped_dcm.robot.model import robot_model
 from biped_dcm.robot.wbc import WbcGains, WholeBodyController
+from biped_dcm.run_plots import RECORD_BLOCK
 from biped_dcm.scenario import Scenario
-from biped_dcm.sensing.errors import EstimateErrors
 from biped_dcm.support import SupportPolygon
 
 __all__ = [
@@ -122,7 +122,6 @@ class MujocoBackend:
         self.estimator: Estimator = make_estimator(
             scenario.sensing, m, d, self.robot, self.omega, self.sole_site, self.dt
         )
-        self.estimate_errors = EstimateErrors()
         self._true_touchdowns: list[tuple] = []
         self.phase = SupportPhase(self.gait, self.robot.sole_size)
         self.targets = Targets(self.gait, self.phase, scenario.model.com_height, rs.swing_clearance)
@@ -146,9 +145,9 @@ class MujocoBackend:
         self.q_ref: np.ndarray | None = None
         self.v_ref = np.zeros(self.robot.pin_model.nv)
         self.estimate: Estimate | None = None
-        self._tick_errors = (0.0, 0.0, 0.0)  # the last estimate's errors (DCM, COM, tilt)
         self._last_stance: tuple[str, ...] = DOUBLE_SUPPORT.stance  # of the last tick run
         self._fall_cause: str | None = None
+        self._estimate_view: EstimateView | None = None  # made by register_channels
 
         self._stand()
         self._shift_weight()
@@ -239,9 +238,7 @@ class MujocoBackend:
         true_dcm = com[:2] + vel[:2] / self.omega
         quat = d.qpos[3:7].copy()
         mujoco.mju_normalize4(quat)  # as the state conversion does
-        self._tick_errors = self.estimate_errors.update(
-            est.dcm, est.com, est.q[3:7], true_dcm, com, quat
-        )
+        self._true_quat = quat
         self._truth = Measurement(self.t, com, vel, true_dcm, self.sensors.contacts.cop)
         return est
 
@@ -351,7 +348,7 @@ class MujocoBackend:
         self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
         self._ch_fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
         self._ch_com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
-        self._estimate_view = EstimateView(recorder, self.model, self.data, self.pelvis, self.omega)
+        self._estimate_view = EstimateView(recorder, self.model, len(self._ch_q), self.omega)
 
     def record(self, recorder, tick: int) -> None:
         d = self.data
@@ -362,23 +359,30 @@ class MujocoBackend:
         self._ch_fz[tick] = self.sensors.contacts.foot_fz
         self._ch_com[tick] = d.subtree_com[self.pelvis]
         est = self.estimator
-        self._estimate_view.record(
-            tick, self.estimate, self._tick_errors, est.contact, est.reading,
-            self.sensors.contacts.foot_fz,
-        )  # fmt: skip
+        view = self._estimate_view
+        view.store(tick, self.estimate, self._truth, self._true_quat, est.contact, est.reading,
+                   self.sensors.contacts.foot_fz)  # fmt: skip
+        if (tick + 1) % RECORD_BLOCK == 0:
+            view.derive(tick + 1)  # before the loop's flush of this block
 
     def run_metrics(self) -> dict:
         return {
             **self.metrics.result(self._true_touchdowns),
             **self.judge.metrics(),
             **self.clearance.metrics(),
-            **self.estimate_errors.metrics(),
+            **self._estimate_errors().metrics(),
             "time_per_tick_us": self.metrics.time_per_tick_us(self.tick),
         }
+
+    def _estimate_errors(self):
+        """The estimate's errors over the ticks recorded (all of them derived first)."""
+        self._estimate_view.derive()
+        return self._estimate_view.errors
 
     def run_series(self) -> dict[str, np.ndarray]:
         """Per-tick physical judgements of the run (:meth:`PhysicalJudge.series`)."""
         return self.judge.series()
 
     def close(self) -> None:
-        pass
+        if self._estimate_view is not None:
+            self._estimate_view.derive()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from biped_dcm.robot import contact_kernels
 from biped_dcm.robot.model import SIDES
 
 
@@ -33,58 +34,36 @@ class SoleContacts:
         self.foot_fz = np.zeros(2)
         self._geom_side = {g: s for s, g in sole_geom.items()}
         # Per geom: the index in SIDES of the sole it is, -1 for any other geom.
-        self._geom_side_index = np.full(model.ngeom, -1, dtype=int)
+        self._geom_side_index = np.full(model.ngeom, -1, dtype=np.int64)
         for side, g in sole_geom.items():
             self._geom_side_index[g] = SIDES.index(side)
-        # The fast read takes a contact's force as its first three efc_force rows: so it
-        # is for elliptic cones with condim 3 (what mj_contactForce returns then); other
+        # The compiled read takes a contact's force as its first three efc_force rows: so
+        # it is for elliptic cones with condim 3 (what mj_contactForce returns then); other
         # settings take the per-contact loop.
         self._elliptic3 = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and all(
             model.geom_condim[g] == 3 for g in sole_geom.values()
         )
+        self._out = np.zeros(4)
+        if self._elliptic3:  # compile (or load from the cache) now, not at the first tick
+            self.read(mujoco.MjData(model))
 
     def read(self, d: mujoco.MjData) -> None:
         """Update :attr:`cop` and :attr:`foot_fz` from the contacts of ``d``'s last step."""
-        if not self._elliptic3:
-            self._read_loop(d)
-            return
-        con = d.contact
-        # Plain floats: for the handful of contacts of two soles this is several times
-        # faster than numpy (or than mj_contactForce and the contact structs per contact).
-        dims = con.dim.tolist()
-        if any(n != 3 for n in dims):
-            self._read_loop(d)
-            return
-        side_of = self._geom_side_index.tolist()
-        geom1, geom2 = con.geom1.tolist(), con.geom2.tolist()
-        adr = con.efc_address.tolist()
-        frame = con.frame.tolist()
-        pos = con.pos.tolist()
-        f = d.efc_force.tolist()
-        num_x = num_y = fz_total = 0.0
-        foot = [0.0, 0.0]
-        for i in range(len(dims)):
-            side = side_of[geom1[i]]
-            if side < 0:
-                side = side_of[geom2[i]]  # geom1 first, as the dict lookup of the loop
-            if side < 0 or adr[i] < 0:  # not a sole, or no efc rows: no force
-                continue
-            a, fr = adr[i], frame[i]
-            # Contact-frame force (normal, tangent 1, tangent 2) = its efc_force rows
-            # (elliptic cone, condim 3); world z = the frame's z column (rows: axes) . f.
-            fz = abs(fr[2] * f[a] + fr[5] * f[a + 1] + fr[8] * f[a + 2])
-            num_x += fz * pos[i][0]
-            num_y += fz * pos[i][1]
-            fz_total += fz
-            foot[side] += fz
-        self.foot_fz[0], self.foot_fz[1] = foot
-        if fz_total > 1.0:
-            self.cop = np.array((num_x / fz_total, num_y / fz_total))
-        else:
-            self.cop = np.full(2, np.nan)
+        if self._elliptic3:
+            con, out = d.contact, self._out
+            found = contact_kernels.sole_loads(
+                con.dim, con.geom, con.efc_address, con.frame, con.pos, d.efc_force,
+                self._geom_side_index, out,
+            )  # fmt: skip
+            if found:
+                self.foot_fz[:] = out[:2]
+                self.cop = out[2:].copy()
+                return
+        self._read_loop(d)
 
     def _read_loop(self, d: mujoco.MjData) -> None:
-        """:meth:`read` with MuJoCo's mj_contactForce, for any cone and condim."""
+        """:meth:`read` with MuJoCo's mj_contactForce, for any cone and condim (and the
+        reference the compiled read is tested against)."""
         m = self.model
         f6 = np.zeros(6)
         num = np.zeros(2)

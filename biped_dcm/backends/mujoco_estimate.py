@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from biped_dcm.backends.base import Measurement
 from biped_dcm.backends.mujoco_contacts import SoleContacts
+from biped_dcm.robot.estimator_kernels import OUT
 from biped_dcm.robot.model import RobotModel, StateConverter
 
 
@@ -167,12 +168,15 @@ class SensedEstimator:
         return self.filter.reading
 
     def update(self, t: float, sensors: Sensors) -> Estimate:
-        e = self.filter.update(t, self.data)
-        self.contact = e.contact
-        return Estimate(
-            t=t, com=e.com, com_vel=e.com_vel, dcm=e.dcm, cop=e.cop, q=e.q, v=e.v,
-            foot_fz=e.foot_fz,
-        )  # fmt: skip
+        if not self.filter.compiled:
+            e = self.filter.update(t, self.data)
+            self.contact = e.contact
+            return Estimate(t, e.com, e.com_vel, e.dcm, e.cop, e.q, e.v, e.foot_fz)
+        o = self.filter.step(self.data)
+        flags = o[OUT["contact"]].tolist()
+        self.contact = (flags[0] != 0.0, flags[1] != 0.0)
+        return Estimate(t, o[OUT["com"]], o[OUT["com_vel"]], o[OUT["dcm"]], o[OUT["cop"]],
+                        o[OUT["q"]], o[OUT["v"]], o[OUT["foot_fz"]])  # fmt: skip
 
     def sole_pose(self, side: str) -> pin.SE3:
         return self.filter.sole_pose(side)

@@ -17,21 +17,29 @@ Determinism: plain loops in a fixed order, no ``fastmath``, no BLAS.
 from __future__ import annotations
 
 import math
+from itertools import accumulate
 
 import numpy as np
 
 from biped_dcm.robot.jit import njit
 from biped_dcm.robot.layout import F64, I64, record
 
-__all__ = ["ESTIMATOR_STATE", "estimate", "sense"]
+__all__ = ["ESTIMATOR_STATE", "OUT", "estimate", "sense"]
 
 #: The sensor frame's indices :func:`estimate` reads (``idx``), in this order: force L (3),
 #: torque L (3), force R (3), torque R (3), gyro (3), accel (3), then the 12 joint
 #: positions and the 12 joint velocities in Pinocchio's joint order.
 N_SENSOR_INDEX = 42
-#: The output vector ``out``: q (19, Pinocchio), v (18), com (3), com_vel (3), dcm (2),
-#: cop (2), foot loads (2), contact flags (2, 0/1).
-N_OUT = 51
+#: The output vector ``out`` (:func:`estimate` writes it in this order): name -> slice.
+#: q and v are Pinocchio's; contact holds a 0 / 1 flag per foot.
+_OUT_WIDTHS = {"q": 19, "v": 18, "com": 3, "com_vel": 3, "dcm": 2, "cop": 2, "foot_fz": 2,
+               "contact": 2}  # fmt: skip
+_OUT_STARTS = (0, *accumulate(_OUT_WIDTHS.values()))
+OUT = {
+    name: slice(a, a + w)
+    for (name, w), a in zip(_OUT_WIDTHS.items(), _OUT_STARTS[:-1], strict=True)
+}
+N_OUT = _OUT_STARTS[-1]  # 51
 
 ESTIMATOR_STATE = record(
     # settings

@@ -55,12 +55,13 @@ KERNEL_SOURCES = (
     "qp_torques.py",
     "qp_kernels.py",
     "estimator_kernels.py",
+    "contact_kernels.py",
 )
 #: Modules of the package outside ``robot/`` whose constants kernels read (hashed too):
 #: the support polygon's tolerances, which the QP's clamp shares.
 SHARED_SOURCES = ("support.py",)
 #: The modules whose kernels the loop calls (:func:`kernels_cached` looks for them).
-KERNEL_MODULES = ("ik_kernels", "qp_kernels", "estimator_kernels")
+KERNEL_MODULES = ("ik_kernels", "qp_kernels", "estimator_kernels", "contact_kernels")
 _PREFIX = "kernels-"
 
 
@@ -163,9 +164,10 @@ def kernels_cached() -> bool:
 def load_kernels() -> None:
     """Compile (or load from the cache) every kernel the loop calls, in this process.
 
-    Building the IK, the whole-body controller and the state estimator does it: each runs
-    its kernels once in its constructor.
+    Building the IK, the whole-body controller, the state estimator and the soles'
+    contact reader does it: each runs its kernels once in its constructor.
     """
+    from biped_dcm.backends.mujoco_contacts import SoleContacts
     from biped_dcm.robot.ik import WholeBodyIK
     from biped_dcm.robot.model import load_mujoco, robot_model
     from biped_dcm.robot.wbc import WholeBodyController
@@ -175,4 +177,6 @@ def load_kernels() -> None:
     robot = robot_model()
     WholeBodyIK(robot)
     WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
-    KinematicInertialEstimator(robot, load_mujoco()[0], SensingSpec(), 0.001, 4.0)
+    model = load_mujoco()[0]
+    KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
+    SoleContacts(model, {side: model.geom(f"{side}_sole_box").id for side in robot.sole_frame_ids})

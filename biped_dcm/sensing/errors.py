@@ -7,20 +7,26 @@ import math
 import numpy as np
 
 
-def _tilt_between_xyzw_wxyz(q_xyzw: np.ndarray, q_wxyz: np.ndarray) -> float:
-    """Angle [rad] between the z axes of two orientations (x y z w and w x y z)."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    za = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
-    w, x, y, z = (float(c) for c in q_wxyz)
-    zb = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
-    na = math.sqrt(sum(c * c for c in za))
-    nb = math.sqrt(sum(c * c for c in zb))
-    dot = sum(a * b for a, b in zip(za, zb, strict=True)) / (na * nb)
-    return math.acos(max(-1.0, min(1.0, dot)))
+def z_axes_xyzw(quat: np.ndarray) -> np.ndarray:
+    """The z axes ``(k, 3)`` of the rotations ``quat`` ``(k, 4)``, x y z w (unnormalised:
+    the columns of the rotation matrix times the quaternion's squared norm)."""
+    x, y, z, w = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return np.stack((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)), axis=1)
+
+
+def tilt_errors(quat_xyzw: np.ndarray, true_wxyz: np.ndarray) -> np.ndarray:
+    """Angle ``(k,)`` [rad] between the z axes of ``quat_xyzw`` ``(k, 4)`` (x y z w) and
+    ``true_wxyz`` ``(k, 4)`` (w x y z); exactly 0 where the two are the same quaternion."""
+    true_xyzw = true_wxyz[:, [1, 2, 3, 0]]
+    za, zb = z_axes_xyzw(quat_xyzw), z_axes_xyzw(true_xyzw)
+    dot = np.sum(za * zb, axis=1) / np.sqrt(np.sum(za * za, axis=1) * np.sum(zb * zb, axis=1))
+    tilt = np.arccos(np.clip(dot, -1.0, 1.0))
+    tilt[np.all(quat_xyzw == true_xyzw, axis=1)] = 0.0  # the ground truth: no error at all
+    return tilt
 
 
 class EstimateErrors:
-    """Accumulates, tick by tick, the estimate's errors against the true state.
+    """Accumulates, block of ticks by block, the estimate's errors against the true state.
 
     Metrics (:meth:`metrics`): ``estimate_dcm_error_rms`` / ``_max`` [m] (horizontal
     DCM), ``estimate_com_error_rms`` [m] (3D COM), ``estimate_tilt_error_max`` [rad]
@@ -34,28 +40,22 @@ class EstimateErrors:
         self._com_sq = 0.0
         self._tilt_max = 0.0
 
-    def update(
+    def add(
         self, dcm, com, quat_xyzw, true_dcm, true_com, true_quat_wxyz
-    ) -> tuple[float, float, float]:
-        """One tick: the estimate (DCM (2,), COM (3,), pelvis quaternion x y z w) and the
-        truth (DCM, COM, MuJoCo's pelvis quaternion w x y z). Returns the tick's errors:
-        DCM [m], COM [m], tilt [rad]."""
-        ex, ey = float(dcm[0] - true_dcm[0]), float(dcm[1] - true_dcm[1])
-        e2 = ex * ex + ey * ey
-        self._dcm_sq += e2
-        self._dcm_max = max(self._dcm_max, math.sqrt(e2))
-        d = np.asarray(com, dtype=float) - np.asarray(true_com, dtype=float)
-        c2 = float(d @ d)
-        self._com_sq += c2
-        if np.array_equal(
-            np.asarray(quat_xyzw)[[3, 0, 1, 2]], np.asarray(true_quat_wxyz)
-        ):  # the same orientation (ground truth): exactly no tilt error
-            tilt = 0.0
-        else:
-            tilt = _tilt_between_xyzw_wxyz(quat_xyzw, true_quat_wxyz)
-        self._tilt_max = max(self._tilt_max, tilt)
-        self.ticks += 1
-        return math.sqrt(e2), math.sqrt(c2), tilt
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``k`` ticks: the estimate (DCM ``(k, 2)``, COM ``(k, 3)``, pelvis quaternion
+        x y z w ``(k, 4)``) and the truth (DCM, COM, MuJoCo's pelvis quaternion w x y z,
+        normalised). Returns the ticks' errors ``(k,)`` each: DCM [m], COM [m], tilt [rad]."""
+        e_dcm = np.linalg.norm(np.asarray(dcm, float) - np.asarray(true_dcm, float), axis=1)
+        e_com = np.linalg.norm(np.asarray(com, float) - np.asarray(true_com, float), axis=1)
+        tilt = tilt_errors(np.asarray(quat_xyzw, float), np.asarray(true_quat_wxyz, float))
+        if len(e_dcm):
+            self._dcm_sq += float(e_dcm @ e_dcm)
+            self._dcm_max = max(self._dcm_max, float(e_dcm.max()))
+            self._com_sq += float(e_com @ e_com)
+            self._tilt_max = max(self._tilt_max, float(tilt.max()))
+            self.ticks += len(e_dcm)
+        return e_dcm, e_com, tilt
 
     def metrics(self) -> dict[str, float | None]:
         n = self.ticks

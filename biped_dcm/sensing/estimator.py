@@ -53,6 +53,7 @@ import pinocchio as pin
 
 from biped_dcm.lip import GRAVITY
 from biped_dcm.robot import estimator_kernels as kernels
+from biped_dcm.robot.estimator_kernels import OUT
 from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.model import SIDES, RobotModel, StateConverter
 from biped_dcm.sensing.sensors import SensorLayout, SensorModel
@@ -307,6 +308,7 @@ class KinematicInertialEstimator:
         self._count = [0, 0]
         self.compiled = compiled
         self.last: StateEstimate | None = None
+        self._last_q: np.ndarray | None = None
         self.reading: np.ndarray | None = None
         self._fk_data = pm.createData()
         self._setup_kernel()
@@ -384,6 +386,7 @@ class KinematicInertialEstimator:
         q, _ = self._to_pin(data.qpos, data.qvel)
         self._q_reset = q.copy()
         self.last = None
+        self._last_q = None
         self.quat = np.array((q[6], q[3], q[4], q[5]))
         self.bias = np.zeros(3)
         self.vel = np.zeros(3)
@@ -403,12 +406,27 @@ class KinematicInertialEstimator:
         self.reading = self.sensors.sample(data.sensordata)
         est = self.update_from_sensors(t, self.reading)
         self.last = est
+        self._last_q = est.q
         return est
+
+    def step(self, data: mujoco.MjData) -> np.ndarray:
+        """:meth:`update` without the :class:`StateEstimate` (the loop's fast path, the
+        compiled filter only): the kernel's output, a new array (:data:`OUT`'s slices)."""
+        self.reading = y = self.sensors.sample(data.sensordata)
+        q0, v0 = self._q0, self._v0
+        q0[7:] = y[self._jp]
+        v0[6:] = y[self._jv]
+        pin.centerOfMass(self._pm, self._pd, q0, v0)
+        kernels.estimate(self._buffer.array, y, self._index, *self._views)
+        out = self._out.copy()
+        self._last_q = out[OUT["q"]]
+        self.last = None
+        return out
 
     def sole_pose(self, side: str) -> pin.SE3:
         """World pose of the ``side`` sole at the last estimate (its base and encoders)."""
         fid = self.robot.sole_frame_ids[side]
-        q = self.last.q if self.last is not None else self._q_reset
+        q = self._last_q if self._last_q is not None else self._q_reset
         pin.framesForwardKinematics(self._pm, self._fk_data, q)
         return self._fk_data.oMf[fid].copy()
 
@@ -425,14 +443,14 @@ class KinematicInertialEstimator:
         o = self._out.copy()
         return StateEstimate(
             t,
-            o[0:19],
-            o[19:37],
-            o[37:40],
-            o[40:43],
-            o[43:45],
-            (o[49] != 0.0, o[50] != 0.0),
-            o[47:49],
-            o[45:47],
+            o[OUT["q"]],
+            o[OUT["v"]],
+            o[OUT["com"]],
+            o[OUT["com_vel"]],
+            o[OUT["dcm"]],
+            (o[OUT["contact"].start] != 0.0, o[OUT["contact"].start + 1] != 0.0),
+            o[OUT["foot_fz"]],
+            o[OUT["cop"]],
             SIDES[int(self._st.anchor)],
         )
 
