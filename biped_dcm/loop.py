@@ -295,7 +295,6 @@ def run_scenario(
             if reason is not None:
                 raise FallDetected(t + dt, reason)
             if (tick + 1) % RECORD_BLOCK == 0:
-                plots.copy(tick + 1)
                 rec.maybe_flush(tick + 1)
             if stop_when is not None:
                 why = stop_when(log, backend)

@@ -7,7 +7,8 @@ import numpy as np
 from biped_dcm.recording import COLORS
 from biped_dcm.run_log import COLUMNS
 
-#: Ticks between two block copies of the table into the recorder's channels.
+#: Ticks between two asks whether the recorder should send (it sends every
+#: ``flush_every`` ticks, the channels filled first).
 RECORD_BLOCK = 100
 
 
@@ -15,8 +16,8 @@ class RunPlots:
     """The loop's recorder channels, filled in blocks from the tick table.
 
     Per tick the loop writes one row of its table; the plots (and the 3D points every
-    10th tick) are copied from it every :data:`RECORD_BLOCK` ticks, before the recorder
-    may send them, and at the end. Only the support polygon is written per tick (every
+    10th tick) are copied from it each time the recorder is about to send (a filler of
+    the recorder's), and at the end. Only the support polygon is written per tick (every
     10th), since only the backend knows it.
     """
 
@@ -50,6 +51,7 @@ class RunPlots:
         )
         self.p_push = rec.channel("world/push", 6, "arrows3d", every=10)
         self.p_support = rec.channel("world/support", 24, "strip3d", every=10)
+        rec.add_filler(self.copy)
 
     def support(self, tick: int, polygon) -> None:
         poly = polygon.vertices

@@ -73,7 +73,6 @@ from biped_dcm.robot.ik import IKTargets, WholeBodyIK
 from biped_dcm.robot.limits import joint_level_limits
 from biped_dcm.robot.model import robot_model
 from biped_dcm.robot.wbc import WbcGains, WholeBodyController
-from biped_dcm.run_plots import RECORD_BLOCK
 from biped_dcm.scenario import Scenario
 from biped_dcm.support import SupportPolygon
 
@@ -362,8 +361,6 @@ class MujocoBackend:
         view = self._estimate_view
         view.store(tick, self.estimate, self._truth, self._true_quat, est.contact, est.reading,
                    self.sensors.contacts.foot_fz)  # fmt: skip
-        if (tick + 1) % RECORD_BLOCK == 0:
-            view.derive(tick + 1)  # before the loop's flush of this block
 
     def run_metrics(self) -> dict:
         return {

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from biped_dcm.robot import contact_kernels
+from biped_dcm.robot import truth_kernels
 from biped_dcm.robot.model import SIDES
 
 
@@ -45,13 +45,13 @@ class SoleContacts:
         )
         self._out = np.zeros(4)
         if self._elliptic3:  # compile (or load from the cache) now, not at the first tick
-            self.read(mujoco.MjData(model))
+            _warm_up(self._geom_side_index, self._out)
 
     def read(self, d: mujoco.MjData) -> None:
         """Update :attr:`cop` and :attr:`foot_fz` from the contacts of ``d``'s last step."""
         if self._elliptic3:
             con, out = d.contact, self._out
-            found = contact_kernels.sole_loads(
+            found = truth_kernels.sole_loads(
                 con.dim, con.geom, con.efc_address, con.frame, con.pos, d.efc_force,
                 self._geom_side_index, out,
             )  # fmt: skip
@@ -81,3 +81,16 @@ class SoleContacts:
             fz_total += fz
             self.foot_fz[SIDES.index(side)] += fz
         self.cop = num / fz_total if fz_total > 1.0 else np.full(2, np.nan)
+
+
+def _warm_up(side_of: np.ndarray, out: np.ndarray) -> None:
+    """Run the compiled read once on arrays laid out as MuJoCo's contact fields are (views
+    strided over its contact structs), with a contact dimension it rejects."""
+
+    def strided(shape: tuple, dtype) -> np.ndarray:
+        return np.full((2 * shape[0], *shape[1:]), 6, dtype=dtype)[::2]
+
+    i32 = np.int32
+    truth_kernels.sole_loads(strided((2,), i32), strided((2, 2), i32), strided((2,), i32),
+                               strided((2, 9), float), strided((2, 3), float), np.zeros(3),
+                               side_of, out)  # fmt: skip

@@ -20,9 +20,10 @@ estimate and MuJoCo's state are of the same instant), scalar channels the record
 
 Per tick :meth:`EstimateView.store` copies what these need into one row of a table of
 its own (one write: the estimate, MuJoCo's COM, its velocity and pelvis orientation, the
-contact flags, the sensor frame); :meth:`EstimateView.derive` turns a block of rows into
-the channels and the estimate's error metrics (:class:`~biped_dcm.sensing.errors.
-EstimateErrors`), vectorised, before the recorder sends them. Pure numpy on MuJoCo's
+contact flags, the sensor frame); :meth:`EstimateView.derive` turns the rows stored since
+into the channels and the estimate's error metrics (:class:`~biped_dcm.sensing.errors.
+EstimateErrors`), vectorised, each time the recorder is about to send (a filler of the
+recorder's) and when the run's metrics are asked for. Pure numpy on MuJoCo's
 arrays (no rerun): the recorder's channels are numpy buffers.
 """
 
@@ -106,6 +107,7 @@ class EstimateView:
         self._torque_idx = r + np.concatenate([lay.torque[s] for s in SIDES])
         self._gyro_idx, self._accel_idx = r + lay.gyro, r + lay.accel
         self._encoder_idx = r + lay.joint_pos
+        recorder.add_filler(self.derive)
 
     def store(self, tick: int, est, truth, true_quat, sensed_contact, reading, true_fz) -> None:
         """Row ``tick``: the estimate ``est`` (an

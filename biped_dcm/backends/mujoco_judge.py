@@ -24,6 +24,7 @@ import math
 import mujoco
 import numpy as np
 
+from biped_dcm.robot import truth_kernels
 from biped_dcm.robot.model import SIDES
 from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
 
@@ -62,18 +63,17 @@ class PhysicalJudge:
         self.sites = [sole_site[s] for s in SIDES]
         self.sole_half = sole_half
         self.dt = dt
-        self._ref: list[tuple[float, float] | None] = [None, None]
-        self._swing_sum = [0.0, 0.0]  # impulse of each foot's current swing [N s]
+        self._reset()
+        self._sites = np.array(self.sites, dtype=np.int64)
+        self._stance_flags: dict[tuple[str, ...], np.ndarray] = {}
+        self._out = np.zeros(3)
         # 1 / limit of each motor's negative and positive torque (0: no limit that side).
-        lo, hi = model.actuator_forcerange[:, 0].tolist(), model.actuator_forcerange[:, 1].tolist()
-        self._inv_lo = [-1.0 / x if x < 0 else 0.0 for x in lo]
-        self._inv_hi = [1.0 / x if x > 0 else 0.0 for x in hi]
-        #: Per tick: largest slip [m], largest loaded-sole tilt [rad], largest impulse a
-        #: foot has taken in its current swing [N s].
-        self.slip: list[float] = []
-        self.tilt: list[float] = []
-        self.swing_impulse: list[float] = []
-        self.torque_ratio_max = 0.0
+        lo, hi = model.actuator_forcerange[:, 0], model.actuator_forcerange[:, 1]
+        self._inv_lo = np.array([-1.0 / x if x < 0 else 0.0 for x in lo.tolist()])
+        self._inv_hi = np.array([1.0 / x if x > 0 else 0.0 for x in hi.tolist()])
+        # Compile (or load from the cache) now, not at the first tick; then start afresh.
+        self.update(mujoco.MjData(model), SIDES, np.zeros(2), np.zeros(model.nu))
+        self._reset()
         # Limited hinge joints: (name, qpos address, low, high).
         self._joints = [
             (model.joint(j).name, int(model.jnt_qposadr[j]), *map(float, model.jnt_range[j]))
@@ -81,40 +81,42 @@ class PhysicalJudge:
             if model.jnt_limited[j] and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
         ]
 
+    def _reset(self) -> None:
+        """The judge's state: each stance sole's slip reference (x, y) and whether it has
+        one, each foot's impulse of its current swing [N s], the largest torque ratio, and
+        the per-tick judgements."""
+        self._ref = np.zeros((2, 2))
+        self._has_ref = np.zeros(2, dtype=np.bool_)
+        self._swing_sum = np.zeros(2)
+        self._ratio = np.zeros(1)
+        #: Per tick: largest slip [m], largest loaded-sole tilt [rad], largest impulse a
+        #: foot has taken in its current swing [N s].
+        self.slip: list[float] = []
+        self.tilt: list[float] = []
+        self.swing_impulse: list[float] = []
+
     def update(self, d: mujoco.MjData, stance: tuple[str, ...], foot_fz, tau) -> None:
         """Judge the tick just stepped: ``stance`` the gait's stance feet, ``foot_fz`` (2,)
-        [N] the soles' vertical forces, ``tau`` the torques asked of the motors [N m]."""
-        # Plain floats: a few scalars per tick, where numpy's per-call overhead dominates.
-        xpos, xmat = d.site_xpos, d.site_xmat
-        fzs = foot_fz.tolist()
-        slip = tilt = swing = 0.0
-        for i, side in enumerate(SIDES):
-            fz = fzs[i]
-            loaded = fz > LOADED_FORCE
-            if side in stance:
-                if loaded:
-                    x, y = xpos[self.sites[i], :2].tolist()
-                    ref = self._ref[i]
-                    if ref is None:
-                        self._ref[i] = (x, y)
-                    else:
-                        slip = max(slip, math.hypot(x - ref[0], y - ref[1]))
-                self._swing_sum[i] = 0.0
-            else:
-                self._ref[i] = None
-                self._swing_sum[i] += fz * self.dt
-                swing = max(swing, self._swing_sum[i])
-            if loaded:
-                tilt = max(tilt, _tilt(xmat[self.sites[i], 8]))
+        [N] the soles' vertical forces, ``tau`` the torques asked of the motors [N m]
+        (compiled: :func:`biped_dcm.robot.truth_kernels.judge_feet`)."""
+        flags = self._stance_flags.get(stance)
+        if flags is None:
+            flags = self._stance_flags[stance] = np.array([s in stance for s in SIDES])
+        out = self._out
+        truth_kernels.judge_feet(
+            d.site_xpos, d.site_xmat, self._sites, flags, foot_fz, LOADED_FORCE, self.dt,
+            self._ref, self._has_ref, self._swing_sum, np.asarray(tau, dtype=float),
+            self._inv_lo, self._inv_hi, self._ratio, out,
+        )  # fmt: skip
+        slip, tilt, swing = out.tolist()
         self.slip.append(slip)
         self.tilt.append(tilt)
         self.swing_impulse.append(swing)
-        ratio = self.torque_ratio_max
-        for t, lo, hi in zip(tau.tolist(), self._inv_lo, self._inv_hi, strict=True):
-            r = t * hi if t >= 0.0 else -t * lo
-            if r > ratio:
-                ratio = r
-        self.torque_ratio_max = ratio
+
+    @property
+    def torque_ratio_max(self) -> float:
+        """The largest ``|tau| / limit`` asked so far."""
+        return float(self._ratio[0])
 
     def metrics(self) -> dict:
         """The run's ``stance_slip_max``, ``foot_tilt_max``, ``swing_contact_impulse`` and

@@ -25,6 +25,9 @@ class NullRecorder:
     def log_robot(self, geoms, root="world/robot"):
         pass
 
+    def add_filler(self, fill):
+        pass
+
     def __getattr__(self, name):
         if name.startswith(
             ("log_static", "send_blueprint", "flush", "maybe_flush", "close", "abort")

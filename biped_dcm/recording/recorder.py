@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +70,7 @@ class Recorder:
         self.flush_every = int(flush_every)
         self._times = nanoseconds(np.arange(self.n_ticks) * self.dt)
         self._channels: list[Channel] = []
+        self._fillers: list[Callable[[int], None]] = []
         self._sent = 0
         self._closed = False
         self._events: list[tuple[float, str, str]] = []
@@ -272,6 +273,12 @@ class Recorder:
             self.rec.log("world/floor", floor_archetype(g, self._footprints), static=True)
         self._pending_floors = []
 
+    def add_filler(self, fill: Callable[[int], None]) -> None:
+        """Have ``fill(upto)`` called before each send of the rows up to ``upto``: for
+        channels derived, in blocks, from per-tick rows kept elsewhere (it must fill at
+        least the rows it has been given so far, below ``upto``)."""
+        self._fillers.append(fill)
+
     # ------------------------------------------------------------------ writing
     def flush(self, upto: int) -> None:
         """Send rows ``[sent, upto)`` of every channel and the new events.
@@ -287,6 +294,8 @@ class Recorder:
     def _flush(self, upto: int) -> None:
         self._send_deferred(force=True)
         upto = min(int(upto), self.n_ticks)
+        for fill in self._fillers:
+            fill(upto)
         lo = self._sent
         if upto > lo:
             for ch in self._channels:

@@ -55,13 +55,13 @@ KERNEL_SOURCES = (
     "qp_torques.py",
     "qp_kernels.py",
     "estimator_kernels.py",
-    "contact_kernels.py",
+    "truth_kernels.py",
 )
 #: Modules of the package outside ``robot/`` whose constants kernels read (hashed too):
 #: the support polygon's tolerances, which the QP's clamp shares.
 SHARED_SOURCES = ("support.py",)
 #: The modules whose kernels the loop calls (:func:`kernels_cached` looks for them).
-KERNEL_MODULES = ("ik_kernels", "qp_kernels", "estimator_kernels", "contact_kernels")
+KERNEL_MODULES = ("ik_kernels", "qp_kernels", "estimator_kernels", "truth_kernels")
 _PREFIX = "kernels-"
 
 
@@ -164,10 +164,11 @@ def kernels_cached() -> bool:
 def load_kernels() -> None:
     """Compile (or load from the cache) every kernel the loop calls, in this process.
 
-    Building the IK, the whole-body controller, the state estimator and the soles'
-    contact reader does it: each runs its kernels once in its constructor.
+    Building the IK, the whole-body controller, the state estimator, the soles' contact
+    reader and the judge does it: each runs its kernels once in its constructor.
     """
     from biped_dcm.backends.mujoco_contacts import SoleContacts
+    from biped_dcm.backends.mujoco_judge import PhysicalJudge
     from biped_dcm.robot.ik import WholeBodyIK
     from biped_dcm.robot.model import load_mujoco, robot_model
     from biped_dcm.robot.wbc import WholeBodyController
@@ -179,4 +180,8 @@ def load_kernels() -> None:
     WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
     model = load_mujoco()[0]
     KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
-    SoleContacts(model, {side: model.geom(f"{side}_sole_box").id for side in robot.sole_frame_ids})
+    sides = robot.sole_frame_ids
+    SoleContacts(model, {side: model.geom(f"{side}_sole_box").id for side in sides})
+    PhysicalJudge(
+        model, {side: model.site(f"{side}_sole").id for side in sides}, (0.1, 0.05), 0.001
+    )
