@@ -228,10 +228,10 @@ def test_recording_that_cannot_be_written_is_exit_3_and_removed(tmp_path, capsys
     path = _write(tmp_path, GOOD.replace("settle = 0.2", "settle = 3.0"))
     original = recorder.Recorder._flush
 
-    def failing(self, upto):
+    def failing(self, upto, wait):
         if upto > 0:
             raise RuntimeError("File-writer thread shut down prematurely")
-        original(self, upto)
+        original(self, upto, wait)
 
     monkeypatch.setattr(recorder.Recorder, "_flush", failing)
     out = tmp_path / "o"

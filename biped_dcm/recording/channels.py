@@ -108,7 +108,12 @@ def channel_columns(ch: Channel, idx: np.ndarray, times: np.ndarray):
         yield ch.entity, times, cols.partition(keep.sum(axis=1))
         return
     if ch.kind == "strip3d":
-        # A closed polygon of up to k vertices, NaN-padded: rows (n, 3k).
+        # A closed polygon of up to k vertices, NaN-padded: rows (n, 3k). Only the rows
+        # that differ from the one before are sent (the viewer shows the latest row at
+        # the time cursor, so repeating an unchanged polygon draws nothing new).
+        same = np.all((rows[1:] == rows[:-1]) | (np.isnan(rows[1:]) & np.isnan(rows[:-1])), axis=1)
+        send = np.concatenate(([True], ~same))
+        rows, times, n = rows[send], times[send], int(send.sum())
         pts = rows.reshape(n, -1, 3)
         strips = []
         for poly in pts:

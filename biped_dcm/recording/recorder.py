@@ -3,11 +3,13 @@
 The loop (and a backend) asks a :class:`Recorder` for a *channel*, a preallocated
 ``(n_ticks, dim)`` array, and writes one row a tick; :meth:`Recorder.flush` sends
 whatever rows are new with one ``send_columns`` call per channel (per body for
-transforms), so a tick costs a few array stores instead of ~25 us a log call. The file
-sink is opened up front and flushed regularly: an interrupted or failed run still
-leaves a readable recording of everything up to its end. It writes a temporary file
-beside the ``.rrd`` and renames it at :meth:`Recorder.close`, so a reader (or a second
-run writing the same path) never sees part of a file.
+transforms), so a tick costs a few array stores instead of ~25 us a log call; channels
+derived in blocks from rows kept elsewhere are filled first (:meth:`Recorder.add_filler`).
+The file sink is opened up front and sent to every ``flush_every`` ticks (Rerun's writer
+thread writes it while the run goes on; :meth:`Recorder.close` waits for all of it): an
+interrupted or failed run still leaves a readable recording of everything up to its end.
+It writes a temporary file beside the ``.rrd`` and renames it at :meth:`Recorder.close`,
+so a reader (or a second run writing the same path) never sees part of a file.
 
 Channel kinds (``Recorder.channel(entity, dim, kind, ...)``), one row per tick:
     scalars     ``dim`` time series on ``entity`` (names, colours, widths per series;
@@ -280,18 +282,20 @@ class Recorder:
         self._fillers.append(fill)
 
     # ------------------------------------------------------------------ writing
-    def flush(self, upto: int) -> None:
-        """Send rows ``[sent, upto)`` of every channel and the new events.
+    def flush(self, upto: int, wait: bool = True) -> None:
+        """Send rows ``[sent, upto)`` of every channel and the new events; ``wait`` for
+        them to be written to the file (else Rerun's writer thread writes them while the
+        run goes on).
 
         Raises:
             OSError: the file could not be written (e.g. the disk is full).
         """
         try:
-            self._flush(upto)
+            self._flush(upto, wait)
         except RuntimeError as exc:  # Rerun's file writer stopped: it could not write
             raise OSError(f"cannot write {self.path} (is the disk full?): {exc}") from None
 
-    def _flush(self, upto: int) -> None:
+    def _flush(self, upto: int, wait: bool) -> None:
         self._send_deferred(force=True)
         upto = min(int(upto), self.n_ticks)
         for fill in self._fillers:
@@ -316,12 +320,12 @@ class Recorder:
                 columns=rr.TextLog.columns(text=[e[1] for e in new], level=[e[2] for e in new]),
             )
             self._events_sent = len(self._events)
-        self.rec.flush()
+        self.rec.flush(timeout_sec=1e38 if wait else 0.0)
 
     def maybe_flush(self, tick: int) -> None:
         """Flush when ``flush_every`` ticks have accumulated (call once a tick)."""
         if tick - self._sent >= self.flush_every:
-            self.flush(tick)
+            self.flush(tick, wait=False)
 
     def close(self, upto: int) -> None:
         """Send what is left, finish the file and move it to :attr:`path` (idempotent).
