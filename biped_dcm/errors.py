@@ -47,6 +47,10 @@ class ScenarioError(BipedDCMError):
         where = f"{self.path}: {key}: " if key else f"{self.path}: "
         super().__init__(where + problem)
 
+    def __reduce__(self):
+        """Pickled with its arguments (it crosses process-pool boundaries)."""
+        return (type(self), (self.path, self.key, self.problem))
+
 
 class ModelFileError(BipedDCMError):
     """The robot's MJCF files cannot be found or do not describe the expected robot.
@@ -60,6 +64,10 @@ class ModelFileError(BipedDCMError):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+    def __reduce__(self):
+        """Pickled with its arguments (it crosses process-pool boundaries)."""
+        return (type(self), (self.path, self.problem))
 
 
 class InputError(BipedDCMError, ValueError):
@@ -75,6 +83,10 @@ class InputError(BipedDCMError, ValueError):
     def __init__(self, message: str, name: str = "") -> None:
         self.name = name
         super().__init__(message)
+
+    def __reduce__(self):
+        """Pickled with its arguments (it crosses process-pool boundaries)."""
+        return (type(self), (str(self), self.name))
 
 
 class PlanError(InputError):
@@ -148,6 +160,10 @@ class FallDetected(BipedDCMError):
         self.time = float(time)
         self.reason = reason
         super().__init__(f"fall at t={self.time:.3f} s: {reason}")
+
+    def __reduce__(self):
+        """Pickled with its arguments (it crosses process-pool boundaries)."""
+        return (type(self), (self.time, self.reason))
 
 
 class UsageError(BipedDCMError):

@@ -139,3 +139,27 @@ def test_ik_error_crosses_a_process_boundary():
         4,
         "the residual stopped",
     )
+
+
+@pytest.mark.parametrize(
+    "error, fields",
+    [
+        (
+            ("ScenarioError", ("s.toml", "plan.step_time", "must be > 0")),
+            ("path", "key", "problem"),
+        ),
+        (("ModelFileError", ("biped.xml", "sensor 'imu_gyro' missing")), ("path", "problem")),
+        (("FallDetected", (2.5, "pelvis at 0.4 m")), ("time", "reason")),
+        (("ControllerError", ("b must be > 1", "b")), ("name",)),
+    ],
+)
+def test_errors_with_arguments_cross_a_process_boundary(error, fields):
+    """Every error built from arguments survives pickling (a sweep's process pool or a
+    Dask worker sends it back to the parent) with its message and its fields."""
+    import pickle
+
+    name, args = error
+    e = getattr(errors, name)(*args)
+    back = pickle.loads(pickle.dumps(e))
+    assert type(back) is type(e) and str(back) == str(e)
+    assert all(getattr(back, f) == getattr(e, f) for f in fields)
