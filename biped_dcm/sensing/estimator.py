@@ -1,13 +1,14 @@
 """State estimators: the floating base, the COM and the DCM the controller closes its loop on.
 
-Both estimators have one interface (:class:`Estimator`): ``reset(data)`` once with the
-robot standing still at the start, then ``update(t, data)`` every tick, which returns a
-:class:`StateEstimate`.
+Both estimators have one interface (:class:`~biped_dcm.sensing.state.Estimator`):
+``reset(data)`` once with the robot standing still at the start, then ``update(t, data)``
+every tick, which returns a :class:`~biped_dcm.sensing.state.StateEstimate`.
 
-* :class:`GroundTruthEstimator` reads MuJoCo's state (positions, velocities, the
-  contacts): the perfect sensor, for comparison.
-* :class:`KinematicInertialEstimator` reads only the robot's sensors through the sensor
-  model (:mod:`biped_dcm.sensing.sensors`: noise, bias, quantisation, latency):
+* :class:`~biped_dcm.sensing.state.GroundTruthEstimator` reads MuJoCo's state
+  (positions, velocities, the contacts): the perfect sensor, for comparison.
+* :class:`KinematicInertialEstimator` (here; its numpy reference in
+  :mod:`biped_dcm.sensing.estimator_reference`) reads only the robot's sensors through
+  the sensor model (:mod:`biped_dcm.sensing.sensors`: noise, bias, quantisation, latency):
 
   1. *Loads and contacts*: each ankle force/torque reading, minus the foot's own weight,
      gives the ground reaction on that foot (vertical load, CoP on the sole). A foot is in
@@ -44,8 +45,6 @@ initial feet); from then on it never reads MuJoCo's state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -58,6 +57,16 @@ from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.model import SIDES, RobotModel, StateConverter
 from biped_dcm.sensing.sensors import SensorLayout, SensorModel
 from biped_dcm.sensing.settings import SensingSpec
+from biped_dcm.sensing.state import GroundTruthEstimator, StateEstimate, tilt_between
+
+__all__ = [
+    "GroundTruthEstimator",
+    "KinematicInertialEstimator",
+    "StateEstimate",
+    "debounce_ticks",
+    "fusion_weight",
+    "tilt_between",
+]
 
 #: Contact detection on the vertical load of a foot [N] (hysteresis: on above
 #: ``CONTACT_ON``, off below ``CONTACT_OFF``). The robot weighs ~260 N: 40 N is a sixth of
@@ -119,119 +128,7 @@ def fusion_weight(tau: float, dt: float) -> float:
     return math.exp(-dt / tau)
 
 
-@dataclass
-class StateEstimate:
-    """The robot's state as an estimator sees it, at time ``t``.
-
-    Attributes:
-        t: time [s].
-        q: (19,) configuration in Pinocchio's convention (base position, quaternion
-            x y z w, joints), the estimated base.
-        v: (18,) velocity in Pinocchio's convention (base linear velocity in the pelvis
-            frame, angular velocity in the pelvis frame, joints).
-        com, com_vel: whole-body COM (3,) [m] and velocity (3,) [m/s], world frame.
-        dcm: (2,) horizontal DCM ``com + com_vel / omega`` [m].
-        contact: per side (:data:`SIDES` order) whether the foot is in contact.
-        foot_fz: (2,) vertical ground reaction per foot [N].
-        cop: (2,) centre of pressure [m]; NaN when no foot is loaded.
-        anchor: the side the base is anchored to (``None``: not anchored).
-    """
-
-    t: float
-    q: np.ndarray
-    v: np.ndarray
-    com: np.ndarray
-    com_vel: np.ndarray
-    dcm: np.ndarray
-    contact: tuple[bool, bool]
-    foot_fz: np.ndarray
-    cop: np.ndarray
-    anchor: str | None = None
-
-    @property
-    def base_rotation(self) -> np.ndarray:
-        """Pelvis orientation (3, 3), world frame."""
-        x, y, z, w = self.q[3:7]
-        return pin.Quaternion(w, x, y, z).toRotationMatrix()
-
-    @property
-    def tilt(self) -> float:
-        """Angle between the pelvis z axis and the vertical [rad]."""
-        return tilt_of_quat_xyzw(self.q[3:7])
-
-
-def tilt_of_quat_xyzw(quat: np.ndarray) -> float:
-    """Angle [rad] between the z axis of the rotation ``quat`` (x y z w) and the vertical."""
-    x, y, z, w = (float(c) for c in quat)
-    n = x * x + y * y + z * z + w * w
-    r22 = 1.0 - 2.0 * (x * x + y * y) / n
-    return math.acos(max(-1.0, min(1.0, r22)))
-
-
-def tilt_between(quat_a: np.ndarray, quat_b: np.ndarray) -> float:
-    """Angle [rad] between the z axes of two rotations (quaternions x y z w)."""
-    za = pin.Quaternion(quat_a[3], *quat_a[:3]).toRotationMatrix()[:, 2]
-    zb = pin.Quaternion(quat_b[3], *quat_b[:3]).toRotationMatrix()[:, 2]
-    return math.acos(max(-1.0, min(1.0, float(za @ zb))))
-
-
-class Estimator(Protocol):
-    """What the robot backend asks of a state estimator."""
-
-    name: str
-
-    def reset(self, data: mujoco.MjData) -> None:
-        """Start from ``data``'s state (the robot standing still where it was placed)."""
-
-    def update(self, t: float, data: mujoco.MjData) -> StateEstimate:
-        """The estimate at time ``t`` from this tick's ``data`` (what it may read)."""
-
-
-class GroundTruthEstimator:
-    """MuJoCo's true state (the sole contacts from the simulator's contact list)."""
-
-    name = "ground_truth"
-
-    def __init__(self, robot: RobotModel, model: mujoco.MjModel, omega: float) -> None:
-        self.robot = robot
-        self.model = model
-        self.omega = omega
-        self._to_pin = StateConverter(robot)
-        self._pelvis = model.body("pelvis").id
-        self._sole_geom = [model.geom(f"{s}_sole_box").id for s in SIDES]
-        self.foot_fz = np.zeros(2)
-        self.cop = np.full(2, np.nan)
-
-    def reset(self, data: mujoco.MjData) -> None:
-        pass
-
-    def set_contact_forces(self, foot_fz: np.ndarray, cop: np.ndarray) -> None:
-        """The per-foot loads and CoP MuJoCo's contacts gave (read after the step)."""
-        self.foot_fz = np.asarray(foot_fz, dtype=float).copy()
-        self.cop = np.asarray(cop, dtype=float).copy()
-
-    def update(self, t: float, data: mujoco.MjData) -> StateEstimate:
-        mujoco.mj_subtreeVel(self.model, data)
-        com = data.subtree_com[self._pelvis].copy()
-        vel = data.subtree_linvel[self._pelvis].copy()
-        q, v = self._to_pin(data.qpos, data.qvel)
-        touching = [False, False]
-        geom1, geom2 = data.contact.geom1.tolist(), data.contact.geom2.tolist()
-        for k, g in enumerate(self._sole_geom):
-            touching[k] = g in geom1 or g in geom2
-        return StateEstimate(
-            t=t, q=q.copy(), v=v.copy(), com=com, com_vel=vel,
-            dcm=com[:2] + vel[:2] / self.omega, contact=(touching[0], touching[1]),
-            foot_fz=self.foot_fz.copy(), cop=self.cop.copy(),
-        )  # fmt: skip
-
-
-def _skew_vee(m: np.ndarray) -> np.ndarray:
-    """vee of the skew part of a 3x3 matrix: (m - m^T) / 2 as a vector."""
-    return 0.5 * np.array((m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]))
-
-
-def _level(rotation: np.ndarray) -> np.ndarray:
+def level_rotation(rotation: np.ndarray) -> np.ndarray:
     """The yaw-only rotation with ``rotation``'s heading."""
     yaw = math.atan2(rotation[1, 0], rotation[0, 0])
     c, s = math.cos(yaw), math.sin(yaw)
@@ -249,7 +146,8 @@ class KinematicInertialEstimator:
         omega: the LIP's omega [1/s] of the DCM.
         predict: carry the COM and DCM forward over the sensors' latency.
         compiled: run the compiled kernel (:mod:`biped_dcm.robot.estimator_kernels`);
-            ``False`` runs :meth:`reference_update` (numpy, slow, the same mathematics).
+            ``False`` runs :func:`~biped_dcm.sensing.estimator_reference.reference_update`
+            (numpy, slow, the same mathematics).
     """
 
     name = "kinematic_inertial"
@@ -395,7 +293,7 @@ class KinematicInertialEstimator:
         pin.framesForwardKinematics(self._pm, self._pd, q)
         sole = self._pd.oMf[self.robot.sole_frame_ids[SIDES[0]]]
         self.anchor = 0
-        self.anchor_rot = _level(sole.rotation)
+        self.anchor_rot = level_rotation(sole.rotation)
         self.anchor_pos = np.array(sole.translation)
         self.floor_z = float(sole.translation[2])
         self._sync_kernel_state()
@@ -434,7 +332,9 @@ class KinematicInertialEstimator:
     def update_from_sensors(self, t: float, y: np.ndarray) -> StateEstimate:
         """One tick on the sensor frame ``y`` (the sensor model's output)."""
         if not self.compiled:
-            return self.reference_update(t, y)
+            from biped_dcm.sensing.estimator_reference import reference_update
+
+            return reference_update(self, t, y)
         q0, v0 = self._q0, self._v0
         q0[7:] = y[self._jp]
         v0[6:] = y[self._jv]
@@ -453,138 +353,3 @@ class KinematicInertialEstimator:
             o[OUT["cop"]],
             SIDES[int(self._st.anchor)],
         )
-
-    def reference_update(self, t: float, y: np.ndarray) -> StateEstimate:
-        """:meth:`update_from_sensors` in numpy (the readable reference of the kernel)."""
-        lay, dt = self.layout, self.dt
-        jp, jv = y[lay.joint_pos], y[lay.joint_vel]
-        gyro, accel = y[lay.gyro], y[lay.accel]
-
-        # Leg kinematics in the pelvis frame (the base at the origin, at rest).
-        q0, v0 = self._q0, self._v0
-        q0[self._idx_q] = jp
-        v0[self._idx_v] = jv
-        pm, pd = self._pm, self._pd
-        pin.centerOfMass(pm, pd, q0, v0)
-        com_b, vcom_b = pd.com[0], pd.vcom[0]
-        rot_f, sole_b = [], []
-        for k in range(2):
-            oMi = pd.oMi[self._ankle_joint[k]]
-            rot_f.append(oMi.rotation)
-            sole_b.append(oMi.translation + oMi.rotation @ self._sole_offset[k])
-
-        # Orientation: R of the present estimate.
-        rot = np.empty(9)
-        mujoco.mju_quat2Mat(rot, self.quat)
-        rot = rot.reshape(3, 3)
-
-        # Ground reaction of each foot from its ankle F/T (minus the foot's weight), in
-        # the foot frame; its vertical component in the world.
-        mg = self._foot_mass * GRAVITY
-        fz = np.zeros(2)
-        wrench = []
-        for k, side in enumerate(SIDES):
-            r_fw = rot @ rot_f[k]
-            g_f = r_fw[2] * mg  # minus the foot's weight, foot frame: m g R^T e_z
-            force = g_f - y[lay.force[side]]
-            torque = np.cross(self._foot_com[k], g_f) - y[lay.torque[side]]
-            fz[k] = r_fw[2] @ force
-            wrench.append((force, torque, r_fw @ force))
-        self._contacts(fz)
-
-        # Anchor: the loaded sole in contact.
-        a = self.anchor
-        b = 1 - a
-        if self.contact[b] and (fz[b] > ANCHOR_LOAD_RATIO * fz[a] or not self.contact[a]):
-            base_p = self.anchor_pos - rot @ sole_b[a]
-            pose = rot @ rot_f[b]
-            self.anchor_rot = _level(pose)
-            self.anchor_pos = base_p + rot @ sole_b[b]
-            self.anchor_pos[2] = self.floor_z
-            self.anchor = a = b
-
-        # Mahony-type correction, body frame.
-        omega_b = gyro - self.bias
-        correction = np.zeros(3)
-        if self.contact[a]:
-            rot_kin = self.anchor_rot @ rot_f[a].T
-            err = _skew_vee(rot.T @ rot_kin)
-            correction += KP_KINEMATIC * err
-            self.bias -= KI_KINEMATIC * err * dt
-        else:
-            norm = float(np.sqrt(accel @ accel))
-            if norm > 1e-6:
-                err = np.cross(accel / norm, rot[2])
-                correction += KP_ACCEL * err
-                self.bias -= KI_ACCEL * err * dt
-        mujoco.mju_quatIntegrate(self.quat, omega_b + correction, dt)
-        mujoco.mju_normalize4(self.quat)
-        rot9 = np.empty(9)
-        mujoco.mju_quat2Mat(rot9, self.quat)
-        rot = rot9.reshape(3, 3)
-        omega_w = rot @ omega_b
-
-        # Base position and velocity from the anchor leg, fused with the accelerometer.
-        lever = rot @ sole_b[a]
-        base_p = self.anchor_pos - lever
-        vj = pd.v[self._ankle_joint[a]]
-        off = rot_f[a] @ self._sole_offset[a]
-        v_sole_b = rot_f[a] @ vj.linear + np.cross(rot_f[a] @ vj.angular, off)
-        v_kin = -(np.cross(omega_w, lever) + rot @ v_sole_b)
-        acc = rot @ accel - self._g
-        w = self._fusion
-        self.vel = w * (self.vel + acc * dt) + (1.0 - w) * v_kin
-
-        # CoP: each loaded sole's, on its plane, weighted by the vertical loads.
-        num = np.zeros(2)
-        ground = np.zeros(3)
-        loaded = 0.0
-        for k in range(2):
-            force, torque, f_world = wrench[k]
-            if force[2] > 1.0 and fz[k] > COP_MIN_LOAD:
-                loaded += fz[k]
-                ground += f_world
-                h = -self._sole_offset[k][2]
-                local = np.array((-(torque[1] + h * force[0]) / force[2],
-                                  (torque[0] - h * force[1]) / force[2], -h))  # fmt: skip
-                ankle_b = sole_b[k] - rot_f[k] @ self._sole_offset[k]
-                point = base_p + rot @ (ankle_b + rot_f[k] @ local)
-                num += fz[k] * point[:2]
-        cop = num / loaded if loaded > 1.0 else np.full(2, np.nan)
-
-        # COM, COM velocity, DCM.
-        arm = rot @ com_b
-        com = base_p + arm
-        com_vel = self.vel + np.cross(omega_w, arm) + rot @ vcom_b
-        dcm = com[:2] + com_vel[:2] / self.omega
-        d = self.latency
-        if d > 0.0:
-            # Newton: the COM accelerates by the sensed ground force (and gravity).
-            acc = ground / self._mass - self._g
-            com = com + com_vel * d + 0.5 * d * d * acc
-            com_vel = com_vel + acc * d
-            dcm = com[:2] + com_vel[:2] / self.omega
-
-        q = q0.copy()
-        q[0:3] = base_p
-        q[3:6] = self.quat[1:4]
-        q[6] = self.quat[0]
-        v = v0.copy()
-        v[0:3] = rot.T @ self.vel
-        v[3:6] = omega_b
-        return StateEstimate(
-            t=t, q=q, v=v, com=com, com_vel=com_vel, dcm=dcm,
-            contact=(self.contact[0], self.contact[1]), foot_fz=fz, cop=cop, anchor=SIDES[a],
-        )  # fmt: skip
-
-    def _contacts(self, fz: np.ndarray) -> None:
-        """Hysteresis and debouncing of each foot's contact on its vertical load."""
-        for k in range(2):
-            if self.contact[k]:
-                self._count[k] = self._count[k] + 1 if fz[k] < CONTACT_OFF else 0
-                if self._count[k] >= self._debounce[1]:
-                    self.contact[k], self._count[k] = False, 0
-            else:
-                self._count[k] = self._count[k] + 1 if fz[k] > CONTACT_ON else 0
-                if self._count[k] >= self._debounce[0]:
-                    self.contact[k], self._count[k] = True, 0
