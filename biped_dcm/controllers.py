@@ -197,8 +197,9 @@ class Tracking:
     def zmp(self, t: float, dcm_measured: np.ndarray, plan: DcmPlan) -> np.ndarray:
         """ZMP command ``(2,)`` [m], eq. (17)."""
         b = self.b
-        ref = plan.dcm(t + self._log_b / plan.omega)
-        return (ref - b * np.asarray(dcm_measured, dtype=float)) / (1.0 - b)
+        rx, ry = plan.dcm(t + self._log_b / plan.omega).tolist()
+        mx, my = float(dcm_measured[0]), float(dcm_measured[1])  # floats: a 1 kHz call
+        return np.array(((rx - b * mx) / (1.0 - b), (ry - b * my) / (1.0 - b)))
 
     def params(self, omega: float | None = None) -> dict:
         """``kind`` and ``b``; with ``omega``, also ``dT`` [s] and the lag ``rate`` [1/s]."""

@@ -11,6 +11,8 @@ the soles' clearance judged from MuJoCo's true state.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -42,9 +44,20 @@ class SoleClearance:
         self.geoms = geoms
         self.minimum = np.inf
         self._fromto = np.zeros(6)
+        # The two boxes' circumscribed radii summed [m]: they are at least their centres'
+        # distance minus this apart.
+        self._reach = sum(float(np.linalg.norm(model.geom_size[g])) for g in geoms)
 
     def update(self, data) -> None:
-        """Count this tick's distance (negative if the boxes overlap)."""
+        """Count this tick's distance (negative if the boxes overlap); skipped when the
+        boxes' centres are too far apart for it to be below the minimum so far."""
+        xpos = data.geom_xpos
+        (ax, ay, az), (bx, by, bz) = xpos[self.geoms[0]].tolist(), xpos[self.geoms[1]].tolist()
+        if (
+            math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - self._reach
+            >= self.minimum
+        ):
+            return
         dist = mujoco.mj_geomDistance(
             self.model, data, self.geoms[0], self.geoms[1], CLEARANCE_RANGE, self._fromto
         )

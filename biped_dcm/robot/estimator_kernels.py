@@ -24,7 +24,7 @@ import numpy as np
 from biped_dcm.robot.jit import njit
 from biped_dcm.robot.layout import F64, I64, record
 
-__all__ = ["ESTIMATOR_STATE", "OUT", "estimate", "sense"]
+__all__ = ["ESTIMATOR_STATE", "OUT", "estimate", "sense", "sense_into_ring"]
 
 #: The sensor frame's indices :func:`estimate` reads (``idx``), in this order: force L (3),
 #: torque L (3), force R (3), torque R (3), gyro (3), accel (3), then the 12 joint
@@ -345,3 +345,16 @@ def sense(sensordata, noise, sigma, bias, quantum, joint_pos, quat, out) -> None
     n = math.sqrt(n)
     for k in range(4):
         out[quat[k]] /= n
+
+
+@njit
+def sense_into_ring(sensordata, noise, sigma, bias, quantum, joint_pos, quat, ring, count):
+    """:func:`sense` into row ``count % len(ring)`` of the latency ring ``ring``
+    ``(delay + 1, n)``; returns the row the controller reads now: the one written
+    ``delay`` ticks ago, or row 0 (the first reading) while there is none that old."""
+    n = ring.shape[0]
+    slot = count % n
+    sense(sensordata, noise, sigma, bias, quantum, joint_pos, quat, ring[slot])
+    if count + 1 <= n - 1:
+        return 0
+    return (slot + 1) % n

@@ -100,6 +100,7 @@ class SensorModel:
         self.quantum = spec.scaled("encoder_resolution")
         self.delay = spec.latency_ticks(dt)
         self._ring = np.zeros((self.delay + 1, n))
+        self._rows = list(self._ring)  # its rows, as views
         self._count = 0
         self._noise = np.empty(n)
         self._jp = layout.joint_pos.astype(np.int64)
@@ -109,22 +110,24 @@ class SensorModel:
         """Take this tick's exact ``sensordata`` and return what the controller reads now:
         the noisy reading of ``delay`` ticks ago (the first reading until there is one that
         old). The array returned is the model's buffer: read it before the next call."""
+        self._rng.standard_normal(out=self._noise)
+        if self.compiled:
+            row = kernels.sense_into_ring(sensordata, self._noise, self.sigma, self.bias,
+                                          self.quantum, self._jp, self._quat, self._ring,
+                                          self._count)  # fmt: skip
+            self._count += 1
+            return self._rows[row]
         ring = self._ring
         slot = self._count % ring.shape[0]
         y = ring[slot]
-        self._rng.standard_normal(out=self._noise)
-        if self.compiled:
-            kernels.sense(sensordata, self._noise, self.sigma, self.bias, self.quantum,
-                          self._jp, self._quat, y)  # fmt: skip
-        else:
-            np.multiply(self._noise, self.sigma, out=y)
-            y += sensordata
-            y += self.bias
-            if self.quantum > 0.0:
-                jp = self._jp
-                y[jp] = np.round(y[jp] / self.quantum) * self.quantum
-            quat = y[self._quat]
-            y[self._quat] = quat / np.sqrt(quat @ quat)
+        np.multiply(self._noise, self.sigma, out=y)
+        y += sensordata
+        y += self.bias
+        if self.quantum > 0.0:
+            jp = self._jp
+            y[jp] = np.round(y[jp] / self.quantum) * self.quantum
+        quat = y[self._quat]
+        y[self._quat] = quat / np.sqrt(quat @ quat)
         self._count += 1
         if self._count <= self.delay:
             return ring[0]
