@@ -26,19 +26,22 @@ def tilt_errors(quat_xyzw: np.ndarray, true_wxyz: np.ndarray) -> np.ndarray:
 
 
 class EstimateErrors:
-    """Accumulates, block of ticks by block, the estimate's errors against the true state.
+    """Collects, block of ticks by block, the estimate's errors against the true state.
 
     Metrics (:meth:`metrics`): ``estimate_dcm_error_rms`` / ``_max`` [m] (horizontal
     DCM), ``estimate_com_error_rms`` [m] (3D COM), ``estimate_tilt_error_max`` [rad]
     (angle between the estimated and the true pelvis z axes). ``None`` before any tick.
+    They are reduced over all the ticks at once, so they do not depend on how the ticks
+    came in blocks (a run recorded or not gives the same bits).
     """
 
     def __init__(self) -> None:
-        self.ticks = 0
-        self._dcm_sq = 0.0
-        self._dcm_max = 0.0
-        self._com_sq = 0.0
-        self._tilt_max = 0.0
+        self._blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    @property
+    def ticks(self) -> int:
+        """Ticks added so far."""
+        return sum(len(b[0]) for b in self._blocks)
 
     def add(
         self, dcm, com, quat_xyzw, true_dcm, true_com, true_quat_wxyz
@@ -49,23 +52,20 @@ class EstimateErrors:
         e_dcm = np.linalg.norm(np.asarray(dcm, float) - np.asarray(true_dcm, float), axis=1)
         e_com = np.linalg.norm(np.asarray(com, float) - np.asarray(true_com, float), axis=1)
         tilt = tilt_errors(np.asarray(quat_xyzw, float), np.asarray(true_quat_wxyz, float))
-        if len(e_dcm):
-            self._dcm_sq += float(e_dcm @ e_dcm)
-            self._dcm_max = max(self._dcm_max, float(e_dcm.max()))
-            self._com_sq += float(e_com @ e_com)
-            self._tilt_max = max(self._tilt_max, float(tilt.max()))
-            self.ticks += len(e_dcm)
+        self._blocks.append((e_dcm, e_com, tilt))
         return e_dcm, e_com, tilt
 
     def metrics(self) -> dict[str, float | None]:
-        n = self.ticks
-        if n == 0:
+        if self.ticks == 0:
             return dict.fromkeys(
                 ("estimate_dcm_error_rms", "estimate_dcm_error_max", "estimate_com_error_rms",
                  "estimate_tilt_error_max"))  # fmt: skip
+        e_dcm, e_com, tilt = (np.concatenate(parts) for parts in zip(*self._blocks, strict=True))
+        n = len(e_dcm)
+        # math.fsum: exactly rounded, so the same bits whatever the arrays' alignment
         return {
-            "estimate_dcm_error_rms": math.sqrt(self._dcm_sq / n),
-            "estimate_dcm_error_max": self._dcm_max,
-            "estimate_com_error_rms": math.sqrt(self._com_sq / n),
-            "estimate_tilt_error_max": self._tilt_max,
+            "estimate_dcm_error_rms": math.sqrt(math.fsum((e_dcm * e_dcm).tolist()) / n),
+            "estimate_dcm_error_max": float(e_dcm.max()),
+            "estimate_com_error_rms": math.sqrt(math.fsum((e_com * e_com).tolist()) / n),
+            "estimate_tilt_error_max": float(tilt.max()),
         }
