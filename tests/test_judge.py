@@ -142,3 +142,35 @@ def test_a_joint_at_the_end_of_its_range_is_a_joint_limit(mj_scene, stand):
     mujoco.mj_forward(mj_scene, d)
     found = dict(judge.diagnose(d, BOTH, LOADED, d.subtree_com[1, :2]))
     assert "left_knee" in found["joint_limit"]
+
+
+def test_sole_clearance_skips_only_ticks_that_cannot_lower_its_minimum(
+    mj_scene, stand, monkeypatch
+):
+    """The clearance's shortcut (no distance query while the soles' centres are too far
+    apart to beat the minimum so far) gives the minimum MuJoCo's own distance gives on
+    every tick: the left foot swung out and back across the right sole's side, closer and
+    farther, on a hand-made sequence of poses."""
+    from biped_dcm.backends import mujoco_stepping
+    from biped_dcm.backends.mujoco_stepping import CLEARANCE_RANGE, SoleClearance
+
+    queried, distance = [], mujoco.mj_geomDistance
+
+    def counted(*args):
+        queried.append(1)
+        return distance(*args)
+
+    monkeypatch.setattr(mujoco_stepping.mujoco, "mj_geomDistance", counted)
+    d, _ = stand
+    geoms = tuple(mj_scene.geom(f"{s}_sole_box").id for s in SIDES)
+    clearance = SoleClearance(mj_scene, geoms)
+    left_hip = mj_scene.joint("left_hip_roll").qposadr[0]
+    fromto, exact = np.zeros(6), []
+    for roll in (0.0, 0.3, -0.05, 0.2, -0.12, 0.1, -0.12, 0.0):
+        d.qpos[left_hip] = roll
+        mujoco.mj_forward(mj_scene, d)
+        clearance.update(d)
+        exact.append(distance(mj_scene, d, *geoms, CLEARANCE_RANGE, fromto))
+    assert clearance.metrics()["sole_clearance_min"] == min(exact)
+    assert min(exact) < exact[0]  # the poses do bring the soles closer than side by side
+    assert 0 < len(queried) < len(exact)  # and some ticks took the shortcut
