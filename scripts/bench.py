@@ -24,9 +24,10 @@ loop (mostly the recording's final flush: the run's time outside the loop less o
 backend set-up). The breakdown's sum exceeds the single run's by the MuJoCo model the
 backend loads again.
 
-Last, the step adjustment's cost (``[stepping]``; it runs on the point mass for now):
-the point-mass scenario ``scenarios/lip_stepping_push_forward_tracking.toml`` (an 18 N s
-push the feet step out of) run as many times, and the median of the adapter's and the
+Last, the step adjustment's cost (``[stepping]``), on both backends: the point-mass
+scenario ``scenarios/lip_stepping_push_forward_tracking.toml`` (an 18 N s push the feet
+step out of) and the robot's ``scenarios/push_stepping_forward_tracking.toml`` (15 N s),
+each run as many times without recording, and the median of the adapter's and the
 re-plans' wall time averaged over all its ticks, and per solve.
 
 The machine may be shared: quote the medians and ratios of one run of this script.
@@ -47,8 +48,9 @@ from pathlib import Path
 _T_START = time.perf_counter()  # the start-up child's imports are timed from here
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios/walk_section4_tracking.toml"
-STEPPING_SCENARIO = (
-    Path(__file__).resolve().parents[1] / "scenarios/lip_stepping_push_forward_tracking.toml"
+STEPPING_SCENARIOS = tuple(
+    Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
+    for name in ("lip_stepping_push_forward_tracking", "push_stepping_forward_tracking")
 )
 STAGE_LABELS = {
     "measure": "measure (support phase, judging)",
@@ -258,12 +260,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def stepping_cost(repetitions: int) -> None:
-    """Print the step adjustment's cost on :data:`STEPPING_SCENARIO` (medians)."""
+    """Print the step adjustment's cost on :data:`STEPPING_SCENARIOS` (medians)."""
+    for path in STEPPING_SCENARIOS:
+        _stepping_cost(path, repetitions)
+
+
+def _stepping_cost(path: Path, repetitions: int) -> None:
     from biped_dcm.loop import n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder
     from biped_dcm.scenario import load_scenario
 
-    scenario = load_scenario(STEPPING_SCENARIO)
+    scenario = load_scenario(path)
     per_tick, per_solve, solves = [], [], 0
     for _ in range(repetitions):
         log = run_scenario(scenario, NullRecorder(n_ticks_for(scenario), scenario.sim.dt))
@@ -271,7 +278,8 @@ def stepping_cost(repetitions: int) -> None:
         per_tick.append(log.extra["stepping_time_per_tick_us"])
         per_solve.append(per_tick[-1] * log.ticks / max(solves, 1))
     print(
-        f"step adjustment ({scenario.name}, {log.ticks} ticks, {solves} solves): "
+        f"step adjustment ({scenario.name}, {scenario.backend}, {log.ticks} ticks, "
+        f"{solves} solves): "
         f"{statistics.median(per_tick):.2f} us/tick on average over the run, "
         f"{statistics.median(per_solve):.0f} us per solve "
         "(its re-plan and the ankle checks included)"
