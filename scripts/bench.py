@@ -7,7 +7,9 @@ on, into a temporary ``.rrd``) several times, and, in the same process and run, 
 the MJCF's own position servos at its ``stand`` keyframe (its feet in contact, as in the
 walk). Prints, for each, the median wall time over the repetitions, the real-time factor
 and the ratio loop / bare, and the share of a loop tick spent in each stage (the medians
-of the loop's own stage clocks, :data:`biped_dcm.loop.STAGES`). Figures only; it checks
+of the loop's own stage clocks, :data:`biped_dcm.loop.STAGES`), and how the whole-body
+QP's solves of the last run were solved (on last tick's active set, by the active-set
+iteration, by the fallback solver). Figures only; it checks
 nothing and writes nothing that outlives it.
 
 Timed: the tick loop of :func:`biped_dcm.loop.run_scenario` (``RunLog.wall_time``), not
@@ -158,19 +160,31 @@ def bare_mujoco(n_steps: int, dt: float) -> float:
 
 
 def run_loop(scenario, record: bool, folder: str, rep: int) -> tuple:
-    """One closed-loop run: (RunLog, set-up + close time [s] outside the tick loop)."""
-    from biped_dcm.loop import run_scenario
+    """One closed-loop run: (RunLog, set-up + close time [s] outside the tick loop, the
+    whole-body QP's solves by how they were solved (:func:`qp_counts`))."""
+    from biped_dcm.loop import build_plan, make_backend, run_scenario
 
     rrd = Path(folder) / f"bench-{rep}.rrd"
     recorder = _recorder(scenario, record, rrd)
     t0 = time.perf_counter()
-    log = run_scenario(scenario, recorder)
+    backend = make_backend(scenario, build_plan(scenario))
+    log = run_scenario(scenario, recorder, backend=backend)
     total = time.perf_counter() - t0
     if record:
         rrd.unlink(missing_ok=True)
     if log.fell or log.interrupted:
         raise RuntimeError(f"the benchmark walk did not complete: {log.fall_reason}")
-    return log, total - log.wall_time
+    return log, total - log.wall_time, qp_counts(backend)
+
+
+def qp_counts(backend) -> dict | None:
+    """The whole-body QP's solves of a run (the weight shift's included): on last tick's
+    active set, by the active-set iteration's steps, by the fallback solver; None
+    without a QP (the point mass)."""
+    wbc = getattr(backend, "wbc", None)
+    if wbc is None:
+        return None
+    return {"guess": wbc.guessed, "iteration": wbc.iterated, "fallback": wbc.misses}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -201,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         for rep in range(args.repetitions):
             # Interleaved, so that both see the same share of a shared machine.
-            log, rest = run_loop(scenario, record, folder, rep)
+            log, rest, counts = run_loop(scenario, record, folder, rep)
             ticks = log.ticks
             loop_walls.append(log.wall_time)
             outside.append(rest)
@@ -252,6 +266,10 @@ def main(argv: list[str] | None = None) -> int:
     for k in sorted(STAGES, key=lambda s: -med[s]):
         print(f"{STAGE_LABELS[k]:38s}{med[k]:9.1f}{100 * med[k] / total:7.1f}%")
     print(f"{'sum':38s}{total:9.1f}")
+    if counts is not None:
+        solves = sum(counts.values())
+        shares = ", ".join(f"{k} {100 * v / solves:.1f}% ({v})" for k, v in counts.items())
+        print(f"whole-body QP solves (last run, {solves}), solved by: {shares}")
     print()
     stepping_cost(args.repetitions)
     return 0

@@ -23,6 +23,7 @@ from biped_dcm.robot import (
     qp_assembly,
     qp_clamp,
     qp_kernels,
+    qp_kkt,
     qp_torques,
 )
 from biped_dcm.robot.layout import F64, I64, Buffer, record
@@ -78,8 +79,8 @@ def test_every_kernel_is_cached_in_the_keyed_directory():
     (none was decorated with numba's own njit, whose per-file cache misses other modules)."""
     directory = str(jit.kernel_cache_dir())
     modules = (
-        ik_kernels, qp_kernels, qp_assembly, qp_active_set, qp_clamp, qp_torques, nb_linalg,
-        nb_spatial,
+        ik_kernels, qp_kernels, qp_assembly, qp_active_set, qp_kkt, qp_clamp, qp_torques,
+        nb_linalg, nb_spatial,
     )  # fmt: skip
     found = [d for m in modules for d in _dispatchers(m)]
     assert len(found) > 30

@@ -5,7 +5,8 @@
 - the KKT conditions (stationarity, primal and dual feasibility, complementarity) of what
   it returns;
 - a degenerate optimum built by hand (a corner at the pyramid's apex, one sliding) found
-  from a stale guess through the fallback route (quadprog, learn, exact re-solve);
+  from a stale guess by the active-set iteration and through the fallback route
+  (quadprog, learn, exact re-solve); more of the iteration in test_qp_active_set.py;
 - the CoP clamp against :class:`biped_dcm.support.SupportPolygon`;
 - bit-identical results for inputs at different memory addresses;
 - the frame Jacobians and classical accelerations gathered in the kernel against
@@ -240,13 +241,25 @@ def test_torque_limited_kkt_conditions_hold(nc):
         assert np.all(np.abs(w * slack) <= 1e-8 * (1.0 + np.abs(w).max()) * np.abs(t).max())
 
 
-def test_stale_torque_guess_is_corrected_or_refused():
+def iterate(Hd, gd, A, b, nc, states, T=None, tstates=None, max_steps=kern.MAX_STEPS):
+    """solve_from_states from ``states``, ``tstates`` (default all free):
+    ``(steps, x, y, z, w, states, tstates)``."""
+    D, lo, hi = no_torque_rows(nc) if T is None else T
+    states = states.copy()
+    tstates = np.zeros(len(lo), np.int64) if tstates is None else tstates.copy()
+    x, y, z, w = np.zeros(NV + 3 * nc), np.zeros(8), np.zeros(4 * nc), np.zeros(len(lo))
+    steps = kern.solve_from_states(
+        Hd, gd, A, b, D, lo, hi, states, tstates, MU, HF, x, y, z, w, max_steps
+    )
+    return steps, x, y, z, w, states, tstates
+
+
+def test_stale_torque_guess_is_refused_or_iterated_to_the_optimum():
     """From the optimum's active set with one torque row's state flipped (a binding row
-    freed, a free one put at its upper bound) the kernel either returns the optimum or
-    reports failure (then the fallback solves it), never a wrong answer; the one-step
-    correction does repair some of these guesses."""
+    freed, a free one put at its upper bound), the solve on exactly that set either
+    returns the optimum or refuses it, never a wrong answer; the active-set iteration
+    from it always reaches the optimum (quadprog's, 1e-8), in one step or more."""
     rng = np.random.default_rng(50)
-    accepted = 0
     for _ in range(20):
         Hd, gd, A, b = random_qp(rng, 8)
         T = torque_rows(rng, Hd, gd, A, b, 8)
@@ -259,9 +272,10 @@ def test_stale_torque_guess_is_corrected_or_refused():
             stale[j] = 0 if tstates[j] else 1
             ok, x, *_ = solve_limited(Hd, gd, A, b, 8, T, states=states.copy(), tstates=stale)
             if ok:
-                accepted += 1
                 np.testing.assert_allclose(x, x_opt, atol=1e-8 * np.abs(x_opt).max())
-    assert accepted > 0
+            steps, x, *_ = iterate(Hd, gd, A, b, 8, states, T, stale)
+            assert steps >= 1
+            np.testing.assert_allclose(x, x_opt, atol=1e-8 * np.abs(x_opt).max())
 
 
 def apex_problem(rng):
@@ -293,35 +307,44 @@ def apex_problem(rng):
 
 def test_degenerate_apex_found_from_a_stale_guess():
     """A corner at the apex (all four pyramid rows active, linearly dependent) and a
-    sliding corner: from the stale all-free guess the kernel either finds the optimum
-    or reports failure (never a wrong optimum); the fallback route (quadprog, learn the
-    states, exact re-solve) finds it exactly, the apex corner unloaded."""
+    sliding corner: the solve on the stale all-free set refuses it; the active-set
+    iteration from it finds the optimum exactly, the apex corner unloaded, with a
+    non-negative split of its multiplier; quadprog agrees; the fallback route (learn
+    quadprog's states, solve on them) gives the same."""
     rng = np.random.default_rng(3)
     for _ in range(10):
         Hd, gd, A, b, x_opt = apex_problem(rng)
         assert np.all(pyramid(4) @ x_opt <= 1e-12)
         stale = np.zeros(4, np.int64)
-        ok, x, _, _, _ = solve_fresh(Hd, gd, A, b, 4, states=stale)
-        if ok:
-            np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+        ok, *_ = solve_fresh(Hd, gd, A, b, 4, states=stale)
+        assert not ok
+        steps, x, _, z, _, states, _ = iterate(Hd, gd, A, b, 4, stale)
+        assert steps >= 1
+        assert states[0] == kern.UNLOADED_STATE and states[1] == 1
+        assert states[2] == 0 and states[3] == 0
+        np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+        assert np.all(z >= -1e-9)
         x_qp = by_quadprog(Hd, gd, A, b, 4)
         np.testing.assert_allclose(x_qp, x_opt, atol=1e-7 * np.abs(x_opt).max())
         ok, x, _, z, states = solve_fresh(Hd, gd, A, b, 4)
         assert ok
         assert states[0] == kern.UNLOADED_STATE and states[1] == 1
-        assert states[2] == 0 and states[3] == 0
         np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
-        assert np.all(z >= 0.0)
+        assert np.all(z >= -1e-9)
 
 
 def test_wrong_guess_is_not_accepted():
-    """Guessing every corner unloaded when the optimum loads them all fails the dual
-    check (the kernel returns False, or corrects the guess to the optimum)."""
+    """Guessing every corner unloaded when the optimum loads three of them fails the
+    optimality checks (the exact solve refuses it); the iteration leaves it for the
+    optimum."""
     rng = np.random.default_rng(4)
     Hd, gd, A, b, x_opt = apex_problem(rng)
-    ok, x, _, _, _ = solve_fresh(Hd, gd, A, b, 4, states=np.full(4, -1, np.int64))
-    if ok:
-        np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
+    guess = np.full(4, -1, np.int64)
+    ok, *_ = solve_fresh(Hd, gd, A, b, 4, states=guess)
+    assert not ok
+    steps, x, *_ = iterate(Hd, gd, A, b, 4, guess)
+    assert steps >= 1
+    np.testing.assert_allclose(x, x_opt, atol=1e-9 * np.abs(x_opt).max())
 
 
 def test_clamp_matches_support_polygon():

@@ -51,6 +51,7 @@ KERNEL_SOURCES = (
     "ik_kernels.py",
     "qp_clamp.py",
     "qp_assembly.py",
+    "qp_kkt.py",
     "qp_active_set.py",
     "qp_torques.py",
     "qp_kernels.py",

@@ -10,8 +10,9 @@ in four steps, one module each:
 
 - :mod:`biped_dcm.robot.qp_assembly`: the tasks, the dynamics and CoP rows (the command
   clamped into the corners' hull, :mod:`biped_dcm.robot.qp_clamp`), the torque rows;
-- :mod:`biped_dcm.robot.qp_active_set`: the optimum, exactly, on a guessed active set
-  (corner and torque states), accepted only if it is the optimum;
+- :mod:`biped_dcm.robot.qp_active_set`: the optimum by a dual active-set iteration
+  warm-started from last tick's active set (corner and torque states), each step a KKT
+  solve of :mod:`biped_dcm.robot.qp_kkt`;
 - :mod:`biped_dcm.robot.qp_torques`: joint torques, corner forces and their CoP, the
   dL/dt filter of the multibody offset.
 
@@ -44,11 +45,13 @@ from biped_dcm.robot.layout import F64, I64, Buffer, record
 from biped_dcm.robot.nb_spatial import frame_classical_acceleration_lwa, frame_jacobian_lwa
 from biped_dcm.robot.qp_active_set import (
     AT_TORQUE_LIMIT,
+    MAX_STEPS,
     TOLERANCE,
     TORQUE_TOLERANCE,
     UNLOADED,
     UNLOADED_STATE,
     learn_states,
+    solve_from_states,
     solve_on_states,
 )
 from biped_dcm.robot.qp_assembly import FORCE_SCALE, assemble, torque_rows
@@ -59,6 +62,7 @@ __all__ = [
     "AT_TORQUE_LIMIT",
     "BAD_HULL",
     "FORCE_SCALE",
+    "MAX_STEPS",
     "MISS",
     "OK",
     "TOLERANCE",
@@ -72,6 +76,7 @@ __all__ = [
     "frame_classical_acceleration_lwa",
     "frame_jacobian_lwa",
     "learn_states",
+    "solve_from_states",
     "solve_on_states",
     "tick",
     "update_ldot",
@@ -81,11 +86,7 @@ __all__ = [
 
 # Status codes of tick.
 OK = 0
-MISS = 1  # the guessed active set (and its corrections) was not the optimum
-#: Active sets tried per tick before the fallback solver: last tick's, then corrections
-#: of it (qp_active_set.solve_on_states). With noisy sensed state the contact corners'
-#: states change often; each correction costs one KKT solve, the fallback ~10 of them.
-MAX_GUESSES = 8
+MISS = 1  # the active-set iteration did not solve the QP (the caller's fallback does)
 BAD_HULL = 2  # the stance corners' hull has no area (no support polygon)
 
 
@@ -114,6 +115,9 @@ def constants_layout(nv: int) -> np.dtype:
         ("ldot", F64, 3),  # filtered dL/dt [N m]
         ("total_fz", F64),  # [N] the last solve's total vertical force
         ("at_limit", I64),  # the number of motor torques at a bound in the last solve
+        # the last solve's active-set steps (qp_active_set.solve_from_states: 0 the guess
+        # was the optimum, -1 not solved)
+        ("qp_steps", I64),
         # Joint-space weights: no swing, the left swinging, the right swinging.
         ("posture_weights", F64, (3, nv)),
         ("damping", F64, nj),  # joint damping [N m s/rad], Pinocchio joint order
@@ -147,7 +151,7 @@ def workspace_layout(nv: int, n_feet: int) -> np.dtype:
         ("D", F64, (nj, n)),  # the motor torque rows
         ("d_lo", F64, nj),  # and their range [N m]
         ("d_hi", F64, nj),
-        # The solution and its multipliers (qp_active_set.solve_on_states).
+        # The solution and its multipliers (qp_active_set.solve_from_states).
         ("x", F64, n),
         ("y", F64, 8),
         ("z", F64, 4 * nc),
@@ -200,8 +204,8 @@ def tick(
     stance0, stance1, swing_side, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
 ) -> int:  # fmt: skip
     """One tick of the whole-body QP: the frame terms gathered, :func:`assemble`,
-    :func:`torque_rows`, :func:`solve_on_states` from the workspace's states, and
-    :func:`finish`.
+    :func:`torque_rows`, :func:`solve_from_states` from the workspace's states (its
+    steps into the constants' ``qp_steps``), and :func:`finish`.
 
     Args:
         constants: (1,) record of :func:`constants_layout` (the filter state updated).
@@ -267,10 +271,11 @@ def tick(
     ):  # fmt: skip
         return BAD_HULL
     torque_rows(M, nle, v, k.damping, s.JcT, k.torque_min, k.torque_max, s.D, s.d_lo, s.d_hi)
-    if not solve_on_states(
+    k.qp_steps = solve_from_states(
         s.Hd, s.gd, s.A, s.b, s.D, s.d_lo, s.d_hi, s.states, s.tstates, k.mu, k.force_weight,
-        s.x, s.y, s.z, s.w, MAX_GUESSES,
-    ):  # fmt: skip
+        s.x, s.y, s.z, s.w, MAX_STEPS,
+    )  # fmt: skip
+    if k.qp_steps < 0:
         return MISS
     _finish(k, s, M, nle, Ag, dAg, v)
     return OK
@@ -334,5 +339,9 @@ def warm_up(nv: int = 18) -> None:
         learn_states(np.zeros(w.x.shape[0]), nv, 0.5, w.states, w.D, w.d_lo, w.d_hi, w.tstates)
         solve_on_states(
             w.Hd, w.gd, w.A, w.b, w.D, w.d_lo, w.d_hi, w.states, w.tstates, 0.5, 1.0,
-            w.x, w.y, w.z, w.w, 2,
+            w.x, w.y, w.z, w.w,
+        )  # fmt: skip
+        solve_from_states(
+            w.Hd, w.gd, w.A, w.b, w.D, w.d_lo, w.d_hi, w.states, w.tstates, 0.5, 1.0,
+            w.x, w.y, w.z, w.w, MAX_STEPS,
         )  # fmt: skip

@@ -37,12 +37,14 @@ friction cones, the ZMP the feet are asked for is always one they can realise: t
 command must already lie inside the support polygon (the loop clamps it).
 
 Solving it (:mod:`biped_dcm.robot.qp_kernels`, compiled): the QP is assembled from the
-Pinocchio quantities and solved exactly on last tick's active friction and torque
-constraints, by a range-space KKT solve whose solution is accepted only if it is the
-optimum (~98 % of the ticks of a walk); otherwise by quadprog (Goldfarb-Idnani), whose
-active set is then learnt and the QP re-solved exactly on it. Every step is plain
-arithmetic in a fixed order (no BLAS, no solver whose last bits depend on memory
-layout): the same run gives the same bits in every process.
+Pinocchio quantities and solved by a dual active-set iteration (Goldfarb-Idnani, each
+step a range-space KKT solve, :mod:`biped_dcm.robot.qp_active_set`) warm-started from
+last tick's active friction and torque constraints: 0 steps when that set is still the
+optimum's, a few when the contact changes. Only if the iteration fails (a bound on its
+steps, or dependent rows) does quadprog solve the QP, whose active set is then learnt and
+the iteration re-run from it (:attr:`WholeBodyController.misses` counts those ticks).
+Every step is plain arithmetic in a fixed order (no BLAS, no solver whose last bits
+depend on memory layout): the same run gives the same bits in every process.
 """
 
 from __future__ import annotations
@@ -282,7 +284,10 @@ class WholeBodyController:
         self._ws = [
             _Workspace(nv, n_feet, self._mu, self._h_force) for n_feet in (1, 2) for _ in (0, 1)
         ]
-        #: Ticks solved on the guessed active set / by the fallback solver.
+        #: Ticks solved by the active-set iteration (``guessed``: on last tick's set,
+        #: ``iterated``: after one or more steps; ``hits`` both) / by the fallback solver.
+        self.guessed = 0
+        self.iterated = 0
         self.hits = 0
         self.misses = 0
         #: Solves with at least one motor torque at a bound of its range.
@@ -372,6 +377,10 @@ class WholeBodyController:
             kern.finish(self._constants.array, ws.record, pa.M, pa.nle, pa.Ag, pa.dAg, v)
         else:
             self.hits += 1
+            if self._constants.view.qp_steps == 0:
+                self.guessed += 1
+            else:
+                self.iterated += 1
         if self._constants.view.at_limit > 0:
             self.torque_limited += 1
         return ws.solution
@@ -419,10 +428,10 @@ class WholeBodyController:
             ws.tstates[:] = torque_state
 
     def _fallback(self, ws: _Workspace, stance: tuple[str, ...]) -> None:
-        """The assembled QP by quadprog, into ``ws.x``; then, on the active set it found,
-        exactly (the result then depends only on that discrete set, and the next tick
-        starts from it). Raises WbcError if neither quadprog nor up to 64 corrections of
-        the active set solve it (the QP is always feasible, see the module docstring: that
+        """The assembled QP by quadprog, into ``ws.x``; then the active-set iteration from
+        the active set it found (the result then depends only on the QP, and the next tick
+        starts from that set). Raises WbcError if neither quadprog nor the iteration from
+        no active row solves it (the QP is always feasible, see the module docstring: that
         would be a numerical failure, reported as a solver failure of the run)."""
         nv = self.nv
         G, C, bq = ws.G, ws.C, ws.bq
@@ -448,13 +457,15 @@ class WholeBodyController:
             x = quadprog.solve_qp(G.copy(), a, C.copy(), bq.copy(), 8)[0]
         except ValueError as exc:
             # quadprog reports degenerate problems (pyramid rows linearly dependent at an
-            # unloaded corner) as inconsistent: the QP is feasible (f = 0 is), so go on
-            # correcting the active set instead, a bounded number of times.
-            if kern.solve_on_states(*args, *out, 64):
+            # unloaded corner) as inconsistent: the QP is feasible (f = 0 is), so iterate
+            # again from no active row, with a larger bound on the steps.
+            ws.states[:] = 0
+            ws.tstates[:] = 0
+            if kern.solve_from_states(*args, *out, 8 * kern.MAX_STEPS) >= 0:
                 return
             raise WbcError(f"whole-body QP not solved ({exc}) with stance {stance}") from exc
         kern.learn_states(x, nv, self._mu, ws.states, ws.D, ws.d_lo, ws.d_hi, ws.tstates)
-        if not kern.solve_on_states(*args, *out, 2):
+        if kern.solve_from_states(*args, *out, kern.MAX_STEPS) < 0:
             ws.x[:] = x
 
 
