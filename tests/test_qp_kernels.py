@@ -258,7 +258,10 @@ def test_stale_torque_guess_is_refused_or_iterated_to_the_optimum():
     """From the optimum's active set with one torque row's state flipped (a binding row
     freed, a free one put at its upper bound), the solve on exactly that set either
     returns the optimum or refuses it, never a wrong answer; the active-set iteration
-    from it always reaches the optimum (quadprog's, 1e-8), in one step or more."""
+    from it always reaches the optimum (quadprog's, 1e-8), in one step or more. (On
+    these random problems, with many more active rows than a walk's, one wrong torque
+    row can make many multipliers negative, and the iteration then takes tens of solves:
+    the bound on them is raised here; in the WBC a tick beyond it falls back.)"""
     rng = np.random.default_rng(50)
     for _ in range(20):
         Hd, gd, A, b = random_qp(rng, 8)
@@ -273,7 +276,7 @@ def test_stale_torque_guess_is_refused_or_iterated_to_the_optimum():
             ok, x, *_ = solve_limited(Hd, gd, A, b, 8, T, states=states.copy(), tstates=stale)
             if ok:
                 np.testing.assert_allclose(x, x_opt, atol=1e-8 * np.abs(x_opt).max())
-            steps, x, *_ = iterate(Hd, gd, A, b, 8, states, T, stale)
+            steps, x, *_ = iterate(Hd, gd, A, b, 8, states, T, stale, max_steps=1000)
             assert steps >= 1
             np.testing.assert_allclose(x, x_opt, atol=1e-8 * np.abs(x_opt).max())
 

@@ -1,5 +1,5 @@
-"""The whole-body QP's optimum by a dual active-set iteration (compiled), warm-started from
-a guessed active set (last tick's).
+"""The whole-body QP's optimum by an active-set iteration (compiled), warm-started from a
+guessed active set (last tick's), its last phase Goldfarb and Idnani's dual method.
 
 The QP and its KKT solve on one active set: :mod:`biped_dcm.robot.qp_kkt`. The active set
 is passed in and out as *states*: per corner *free* (0: no pyramid row active), *sliding*
@@ -7,28 +7,39 @@ is passed in and out as *states*: per corner *free* (0: no pyramid row active), 
 where its four rows are linearly dependent; three of them stand for it); per torque row
 0 free, 1 at ``d_hi``, -1 at ``d_lo``.
 
-:func:`solve_from_states` is Goldfarb and Idnani's dual method (1983) with each step's
-equality-constrained problem solved afresh by :func:`~biped_dcm.robot.qp_kkt.solve_kkt`
-(cheap: 8 + a few rows), warm-started:
+:func:`solve_from_states` finds the optimum's active set in three phases, each step a
+fresh solve of the equality-constrained problem on a set by
+:func:`~biped_dcm.robot.qp_kkt.solve_kkt` (cheap: 8 + a few rows):
 
-1. solve on the guessed set; while some active row's multiplier is negative (dual
-   infeasible), release those rows and solve again. The guess is the optimum when this
-   first solve is also primal feasible (most ticks: 0 steps).
-2. Dual feasible now: add the most violated inactive row p (pyramid rows against
-   TOLERANCE, torque rows against TORQUE_TOLERANCE, each violation measured in units of
-   its tolerance). Solve on the set with p; along the segment from the current point
-   (p's multiplier 0) to that solution, x and the multipliers are affine (the solution of
-   an equality-constrained QP is affine in its right-hand side), so the first active
-   inequality whose multiplier would turn negative is released at the point where it
-   reaches 0 (a partial step), and the set with p is solved again from there; a full
-   step reaches p's bound. Repeat until no row is violated.
+0. Solve on the guessed set. It is the optimum when that solution is primal feasible
+   (every inactive pyramid row within TOLERANCE, every free torque row within
+   TORQUE_TOLERANCE of its range) and dual feasible (every active row's multiplier
+   >= -TOLERANCE, a torque row's of its bound's sign): 0 steps. While it is primal
+   infeasible, up to GUESSES corrections: every violated row added at once (a corner
+   pulled below f_z = 0, or reaching three rows, to the apex), every row with a negative
+   multiplier released. On a walk's noisy state the contact's set changes on most
+   ticks, by a few rows at a time, and these corrections find most of them.
+1. While some active row's multiplier is negative, release those rows and solve again
+   (the set shrinks: this ends). The point is now dual feasible.
+2. Goldfarb and Idnani's dual method (1983): add the most violated inactive row p (each
+   violation in units of its tolerance). Solve on the set with p; along the segment from
+   the current point (p's multiplier 0) to that solution, x and the multipliers are
+   affine (the solution of an equality-constrained QP is affine in its right-hand side),
+   so the first active row whose multiplier would turn negative is released where it
+   reaches 0 (a partial step) and the set with p is solved again from there; a full step
+   reaches p's bound. Repeat until no row is violated. Every point is dual feasible and
+   the dual objective rises with each step (strictly, but for a zero-length partial
+   step at a degenerate point), so no set repeats and the phase ends.
 
-Every point is dual feasible and the dual objective rises strictly with each step, so no
-set repeats and the iteration ends (at most MAX_STEPS solves are allowed, then the caller
-falls back to another solver). The optimum is unique (strictly convex QP) and always the
-result of a full solve on its set, so it does not depend on the path taken to that set.
-A row whose addition would make the rows dependent (S singular) ends the iteration
-unsolved (at the apex the fourth row is never violated: f_c is exactly 0 there).
+A guess or correction whose rows are dependent (S singular) is replaced by the set of no
+active row, which never is (the 8 equality rows are independent).
+
+The iteration is bounded all the same (MAX_STEPS solves after the first; the walks need
+at most ~25, most ticks 0-3): beyond it, or when a step's rows are dependent (S
+singular; at the apex the fourth row is never violated, f_c being exactly 0 there), the
+caller falls back to another solver. The optimum is unique (strictly convex QP) and is
+always the result of a full solve on its set, so it does not depend on the path to that
+set: the same set gives the same bits whichever phase found it.
 
 Plain loops, no BLAS/LAPACK, no fastmath (:mod:`biped_dcm.robot.nb_linalg`): the same
 inputs give the same bits in every process.
@@ -62,7 +73,8 @@ UNLOADED_STATE = -1
 TORQUE_TOLERANCE = 1e-7
 #: A torque row within this of its bound [N m] is taken as active by learn_states.
 AT_TORQUE_LIMIT = 1e-7
-#: Solves allowed to one call of solve_from_states after its first.
+#: Solves allowed to one call of solve_from_states after its first (the walks' ticks
+#: need 0-3, at most ~25).
 MAX_STEPS = 40
 #: Corrections of the guess tried (every violated row added, every negative multiplier's
 #: row released at once) before the dual iteration: most ticks' sets are found so.

@@ -10,7 +10,7 @@ in four steps, one module each:
 
 - :mod:`biped_dcm.robot.qp_assembly`: the tasks, the dynamics and CoP rows (the command
   clamped into the corners' hull, :mod:`biped_dcm.robot.qp_clamp`), the torque rows;
-- :mod:`biped_dcm.robot.qp_active_set`: the optimum by a dual active-set iteration
+- :mod:`biped_dcm.robot.qp_active_set`: the optimum by an active-set iteration
   warm-started from last tick's active set (corner and torque states), each step a KKT
   solve of :mod:`biped_dcm.robot.qp_kkt`;
 - :mod:`biped_dcm.robot.qp_torques`: joint torques, corner forces and their CoP, the

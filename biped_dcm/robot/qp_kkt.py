@@ -188,6 +188,16 @@ def solve_kkt(
         dvcol[i] = i
     for i in range(nt):
         dvcol[8 + i] = 6 + i
+    # The force columns a row can be nonzero on: a pyramid row its corner's three, the
+    # others those of every corner not at the apex (the sums below skip exact zeros only,
+    # so they equal the sums over all columns bit for bit).
+    loaded = np.empty(nf, np.int64)
+    n_loaded = 0
+    for c in range(nc):
+        if popcount(masks[c]) != APEX:
+            for jj in range(3):
+                loaded[n_loaded] = 3 * c + jj
+                n_loaded += 1
     inv_hf = 1.0 / hf
     S = np.zeros((k, k))
     for i in range(k):
@@ -198,8 +208,13 @@ def solve_kkt(
                 for a in range(nv):
                     acc += Yd[a, ci] * Yd[a, cj]
             tt = 0.0
-            for cc in range(nf):
-                tt += B[i, cc] * B[j, cc]
+            if i >= 8 + nt:
+                c0 = 3 * slide_c[i - 8 - nt]
+                for cc in range(c0, c0 + 3):
+                    tt += B[i, cc] * B[j, cc]
+            else:
+                for m in range(n_loaded):
+                    tt += B[i, loaded[m]] * B[j, loaded[m]]
             S[i, j] = acc + inv_hf * tt
     lam = np.empty(k)
     for i in range(k):
@@ -228,8 +243,11 @@ def solve_kkt(
         x[a] = -t_dv[a]
     for cc in range(nf):
         acc = 0.0
-        for i in range(k):
+        for i in range(8 + nt):
             acc += B[i, cc] * lam[i]
+        for i in range(ns):
+            if slide_c[i] == cc // 3:
+                acc += B[8 + nt + i, cc] * lam[8 + nt + i]
         x[nv + cc] = -inv_hf * acc
     for i in range(8):
         y[i] = lam[i]
