@@ -50,7 +50,15 @@ from __future__ import annotations
 import numpy as np
 
 from biped_dcm.robot.jit import njit
-from biped_dcm.robot.qp_kkt import APEX, apex_split, factor, popcount, pyramid_row, solve_kkt
+from biped_dcm.robot.qp_kkt import (
+    APEX,
+    apex_split,
+    factor,
+    popcount,
+    pyramid_row,
+    scratch,
+    solve_kkt,
+)
 
 __all__ = [
     "AT_TORQUE_LIMIT",
@@ -269,18 +277,19 @@ def solve_from_states(
         return -1
     masks = np.empty(nc, np.int64)
     ts = np.empty(nj, np.int64)
+    work = scratch(nv, nc, nj)
     _start(states, tstates, masks, ts)
     # 0. The guess, then up to GUESSES corrections of it while it is primal infeasible.
     steps = 0
     while True:
-        if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w):
+        if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w, work):
             # dependent rows (a correction, a guess_active_set): from no active row
             masks[:] = 0
             ts[:] = 0
             steps += 1
             if steps > max_steps:
                 return -1
-            if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w):
+            if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w, work):
                 return -1
             break
         _orient_apex(masks, z, mu)
@@ -296,7 +305,7 @@ def solve_from_states(
         steps += 1
         if steps > max_steps:
             return -1
-        if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w):
+        if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x, y, z, w, work):
             return -1
     # 2. Goldfarb-Idnani: add the most violated row, releasing rows on the way.
     x1, y1, z1, w1 = np.empty_like(x), np.empty_like(y), np.empty_like(z), np.empty_like(w)
@@ -312,7 +321,9 @@ def solve_from_states(
             steps += 1
             if steps > max_steps:
                 return -1
-            if not solve_kkt(L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x1, y1, z1, w1):
+            if not solve_kkt(
+                L, Y6, u, A, b, D, d_lo, d_hi, masks, ts, mu, hf, x1, y1, z1, w1, work
+            ):
                 return -1
             t, dc, dr = _ratio(masks, ts, z, w, z1, w1, pc, pr)
             if dc < 0:

@@ -32,7 +32,7 @@ import numpy as np
 from biped_dcm.robot.jit import njit
 from biped_dcm.robot.nb_linalg import backward_substitute, cholesky, forward_substitute
 
-__all__ = ["APEX", "apex_split", "factor", "pyramid_row", "solve_kkt"]
+__all__ = ["APEX", "apex_split", "factor", "popcount", "pyramid_row", "scratch", "solve_kkt"]
 
 #: The number of active rows of a corner at the apex (f_c = 0).
 APEX = 3
@@ -100,8 +100,33 @@ def factor(Hd: np.ndarray, gd: np.ndarray, A: np.ndarray, L, Y6, u) -> bool:
 
 
 @njit
+def scratch(nv: int, nc: int, nj: int):
+    """The work arrays of :func:`solve_kkt` for ``nv`` velocities, ``nc`` corners and
+    ``nj`` torque rows (allocated once for the solves of one tick): at most
+    ``8 + nj + 4 nc`` active rows."""
+    k = 8 + nj + 4 * nc
+    nf = 3 * nc
+    return (
+        np.empty(4 * nc, np.int64),  # each active pyramid row's corner
+        np.empty(4 * nc, np.int64),  # and row
+        np.empty(nj, np.int64),  # each active torque row's index
+        np.empty((nv, 6 + nj)),  # Yd: L^-1 E_dv^T of the dynamics and torque rows
+        np.empty((k, nf)),  # B: the rows' force part
+        np.empty(k),  # their right-hand side
+        np.empty(nv),  # a column being substituted
+        np.empty(k, np.int64),  # each row's column of Yd (-1: none)
+        np.empty(nf, np.int64),  # the force columns of the corners not at the apex
+        np.empty((k, k)),  # S (lower triangle)
+        np.empty(k),  # the multipliers
+        np.empty((k, k)),  # S's Cholesky factor
+        np.empty(nv),  # L^-T (u + Yd lam)
+        np.empty(3),  # an apex corner's multiplier
+    )
+
+
+@njit
 def solve_kkt(
-    L, Y6, u, A, b, D, d_lo, d_hi, masks, tstates, mu, hf, x, y, z, w
+    L, Y6, u, A, b, D, d_lo, d_hi, masks, tstates, mu, hf, x, y, z, w, work
 ) -> bool:  # fmt: skip
     """The optimum of the QP with the active set's rows as equalities (inactive rows
     ignored) and its multipliers.
@@ -116,6 +141,7 @@ def solve_kkt(
         x, y, z, w: outputs (n,), (8,), (4 n_corners,), (nj,): the solution and its
             multipliers, ``H x + g + A^T y + C^T z + D^T w = 0`` (C: the pyramid rows), 0
             on inactive rows; at an apex corner z is :func:`apex_split`'s.
+        work: :func:`scratch`'s arrays for this problem's sizes.
 
     Returns:
         False (outputs undefined) if the rows are dependent (S not positive definite).
@@ -138,20 +164,18 @@ def solve_kkt(
         if tstates[j] != 0:
             nt += 1
     k = 8 + nt + ns
-    slide_c = np.empty(ns, np.int64)
-    slide_r = np.empty(ns, np.int64)
-    torque_j = np.empty(nt, np.int64)
-    Yd = np.empty((nv, 6 + nt))
+    slide_c, slide_r, torque_j, Yd, B, rhs, col, dvcol, loaded, S, lam, Ls, t_dv, lc = work
     for i in range(6):
         for a in range(nv):
             Yd[a, i] = Y6[a, i]
     # B: the constraint rows' force part (k, nf), zero on apex corners' columns.
-    B = np.zeros((k, nf))
-    rhs = np.zeros(k)
+    for i in range(k):
+        rhs[i] = 0.0
+        for cc in range(nf):
+            B[i, cc] = 0.0
     for i in range(8):
         rhs[i] = b[i]
     t = 0
-    col = np.empty(nv)
     for j in range(nj):
         if tstates[j] == 0:
             continue
@@ -183,7 +207,8 @@ def solve_kkt(
                 slide_r[s] = r
                 s += 1
     # The column of Yd of each active row (-1: no dv part).
-    dvcol = np.full(k, -1, np.int64)
+    for i in range(k):
+        dvcol[i] = -1
     for i in range(6):
         dvcol[i] = i
     for i in range(nt):
@@ -191,7 +216,6 @@ def solve_kkt(
     # The force columns a row can be nonzero on: a pyramid row its corner's three, the
     # others those of every corner not at the apex (the sums below skip exact zeros only,
     # so they equal the sums over all columns bit for bit).
-    loaded = np.empty(nf, np.int64)
     n_loaded = 0
     for c in range(nc):
         if popcount(masks[c]) != APEX:
@@ -199,7 +223,6 @@ def solve_kkt(
                 loaded[n_loaded] = 3 * c + jj
                 n_loaded += 1
     inv_hf = 1.0 / hf
-    S = np.zeros((k, k))
     for i in range(k):
         for j in range(i + 1):
             acc = 0.0
@@ -216,7 +239,6 @@ def solve_kkt(
                 for m in range(n_loaded):
                     tt += B[i, loaded[m]] * B[j, loaded[m]]
             S[i, j] = acc + inv_hf * tt
-    lam = np.empty(k)
     for i in range(k):
         r_i = rhs[i]
         if dvcol[i] >= 0:
@@ -224,13 +246,11 @@ def solve_kkt(
             for a in range(nv):
                 r_i += Yd[a, ci] * u[a]
         lam[i] = -r_i
-    Ls = np.empty((k, k))
     if not cholesky(S, k, Ls):
         return False
     forward_substitute(Ls, k, lam)
     backward_substitute(Ls, k, lam)
     # x = -H^-1 (g + E^T lam): dv = -L^-T (u + Yd lam_dv), f = -B^T lam / h_f.
-    t_dv = np.empty(nv)
     for a in range(nv):
         acc = u[a]
         for i in range(6):
@@ -262,7 +282,6 @@ def solve_kkt(
             continue
         # The multiplier of f_c = 0 (stationarity in the corner's unknowns at x_c = 0, no
         # linear force cost): l_c = -(A^T y + D^T w)_c.
-        lc = np.empty(3)
         for jj in range(3):
             acc = 0.0
             for i in range(8):
