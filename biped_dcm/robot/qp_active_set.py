@@ -81,9 +81,10 @@ UNLOADED_STATE = -1
 TORQUE_TOLERANCE = 1e-7
 #: A torque row within this of its bound [N m] is taken as active by learn_states.
 AT_TORQUE_LIMIT = 1e-7
-#: Solves allowed to one call of solve_from_states after its first (the walks' ticks
-#: need 0-3, at most ~25).
-MAX_STEPS = 40
+#: Solves allowed to one call of solve_from_states after its first: most ticks of a
+#: walk need 0-3, the walks at most ~25, a push's landing once 47; a solve costs ~2 us,
+#: the fallback solver ~80 of them.
+MAX_STEPS = 64
 #: Corrections of the guess tried (every violated row added, every negative multiplier's
 #: row released at once) before the dual iteration: most ticks' sets are found so.
 GUESSES = 3
