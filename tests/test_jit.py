@@ -15,6 +15,7 @@ import numpy as np
 from numba.core.registry import CPUDispatcher
 
 from biped_dcm.robot import (
+    estimator_kernels,
     ik_kernels,
     jit,
     nb_linalg,
@@ -23,7 +24,9 @@ from biped_dcm.robot import (
     qp_assembly,
     qp_clamp,
     qp_kernels,
+    qp_kkt,
     qp_torques,
+    truth_kernels,
 )
 from biped_dcm.robot.layout import F64, I64, Buffer, record
 
@@ -78,8 +81,8 @@ def test_every_kernel_is_cached_in_the_keyed_directory():
     (none was decorated with numba's own njit, whose per-file cache misses other modules)."""
     directory = str(jit.kernel_cache_dir())
     modules = (
-        ik_kernels, qp_kernels, qp_assembly, qp_active_set, qp_clamp, qp_torques, nb_linalg,
-        nb_spatial,
+        ik_kernels, qp_kernels, qp_assembly, qp_active_set, qp_kkt, qp_clamp, qp_torques,
+        nb_linalg, nb_spatial, estimator_kernels, truth_kernels,
     )  # fmt: skip
     found = [d for m in modules for d in _dispatchers(m)]
     assert len(found) > 30
