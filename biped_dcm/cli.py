@@ -82,7 +82,15 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def headless() -> None:
+    """What the command line runs under: MuJoCo without its OpenGL back ends (nothing
+    here renders with MuJoCo; pictures come from Rerun), unless ``MUJOCO_GL`` says
+    otherwise. Saves ``import mujoco`` loading GLFW (~50 ms of every run's start)."""
+    os.environ.setdefault("MUJOCO_GL", "disable")
+
+
 def main(argv: list[str] | None = None) -> int:
+    headless()
     mask = hold_signals()  # `run` releases them once its imports are done
     install_stop_handlers()
     try:

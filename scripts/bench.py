@@ -93,6 +93,9 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
     ``(wall, cpu)`` [s], ``cpu`` this process's CPU time (less disturbed by other
     processes on a shared machine; ``None`` for the last phase, whose CPU time the tick
     loop's would swamp: it is not measured)."""
+    from biped_dcm.cli import headless
+
+    headless()  # as `biped-dcm run` starts
     import biped_dcm.loop as loop
     from biped_dcm.scenario import load_scenario
 
