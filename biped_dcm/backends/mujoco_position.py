@@ -65,6 +65,14 @@ OFFSET_MAX = 0.1
 #: robot realises departs from the asked one by some centimetres (the body's tilt on its
 #: soles, the offset's lag), and a realised CoP at an edge tips the sole.
 COP_MARGIN = 0.045
+import os as _os
+_E = {k[3:]: float(v) for k, v in _os.environ.items() if k.startswith("PX_")}
+COM_ADMITTANCE = _E.get("ADM", COM_ADMITTANCE)
+COM_FEEDBACK = _E.get("FB", COM_FEEDBACK)
+OFFSET_MAX = _E.get("OFFMAX", OFFSET_MAX)
+COP_MARGIN = _E.get("MARGIN", COP_MARGIN)
+MODE = _E.get("MODE", 0.0)
+FOOT_MARGIN = _E.get("FMARGIN", 0.01)
 
 
 class PositionServos:
@@ -115,6 +123,11 @@ class PositionServos:
         self.force_difference = ForceDifference()
         self.ankle = AnkleAdmittance()
         self._cop_asked = np.zeros(2)
+        from biped_dcm.robot.reference_dynamics import AnkleTorques
+        self.ankle_torque = AnkleTorques(robot, omega)
+        self._ankles = {side: np.array([i for i, n in enumerate(names) if n.startswith(side) and "ankle" in n]) for side in ("left", "right")}
+        self._ankle_joint_idx = {side: [robot.joint_names.index(names[i]) for i in self._ankles[side]] for side in ("left", "right")}
+        self._ss = None
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
         self._polygon_key: tuple | None = None
@@ -132,12 +145,26 @@ class PositionServos:
         # The CoP asked of the feet: the commanded ZMP plus the multibody offset, kept
         # inside the support polygon; the COM reference's LIP ZMP is that CoP minus the
         # offset (the CoP the feet can realise decides how the COM may accelerate).
-        cop = np.asarray(zmp, dtype=float)[:2] + self._offset
+        if MODE == 1.0:
+            cop = np.asarray(zmp, dtype=float)[:2].copy()
+        else:
+            cop = np.asarray(zmp, dtype=float)[:2] + self._offset
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
-        com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
-        com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
-        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+        if MODE == 3.0:
+            return self._targets3(tgt, est, stance, cop)
+        if MODE == 2.0 and len(stance) == 1:
+            com = tgt.com
+            self._reset_com = True
+            self._ss = (stance[0], cop.copy(), est)
+        else:
+            if MODE == 2.0 and getattr(self, "_reset_com", False):
+                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+                self._reset_com = False
+            self._ss = None
+            com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
+            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
+            com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
         if len(stance) == 2:
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
@@ -149,12 +176,49 @@ class PositionServos:
         else:
             dz = self.force_difference.relax(dt)
             self._shares = {stance[0]: 1.0}
-            roll, pitch = self.ankle.update(cop, est.cop, dt).tolist()
-            rot_1 = tilt(roll, pitch) @ rot_1
+            if MODE != 2.0:
+                roll, pitch = self.ankle.update(cop, est.cop, dt).tolist()
+                rot_1 = tilt(roll, pitch) @ rot_1
         half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz  # on limb 1's sole
         pos_1 = pos_1 + np.array([0.0, 0.0, half])
         pos_2 = pos_2 + np.array([0.0, 0.0, -half])
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
+
+    def _targets3(self, tgt, est, stance, cop):
+        dt = self.dt
+        rot_1, pos_1 = tgt.stance_pose
+        rot_2, pos_2 = tgt.swing_pose
+        p_lip = cop - self._offset
+        feet = {}
+        if len(stance) == 1:
+            com = tgt.com
+            self._reset_com = True
+            feet[stance[0]] = (cop, 1.0)
+            self._shares = {stance[0]: 1.0}
+        else:
+            if getattr(self, "_reset_com", False):
+                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+                self._reset_com = False
+            com_xy = self.com.update(p_lip, est.cop - self._offset, dt)
+            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
+            com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+            left_is_1 = tgt.stance == "left"
+            left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
+            s = load_share(cop, left, right)
+            seg = left[:2] + s * (right[:2] - left[:2])
+            d = cop - seg
+            hx, hy = self.sole_half
+            for side, c, sh in (("left", left, 1.0 - s), ("right", right, s)):
+                pc = np.clip(c[:2] + d, c[:2] - np.array([hx, hy]) + FOOT_MARGIN, c[:2] + np.array([hx, hy]) - FOOT_MARGIN)
+                feet[side] = (pc, sh)
+            self._shares = {"left": 1.0 - s, "right": s}
+        fxy = self.ankle_torque.mass * self.omega**2 * (est.com[:2] - p_lip)
+        self._feet = {side: (pc, np.array([sh * fxy[0], sh * fxy[1], est.foot_fz[0 if side == "left" else 1]])) for side, (pc, sh) in feet.items()}
+        self._est = est
+        return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
+
+    def _lip_p(self, cop):
+        return cop - self._offset
 
     def _polygon(self, stance: tuple[str, ...]) -> SupportPolygon:
         """The support polygon of the ``stance`` soles where they landed (kept while
@@ -178,7 +242,19 @@ class PositionServos:
         their ctrlrange; the CoP asked of the feet as :attr:`JointCommand.cop`."""
         tau = self.static.torques(q_ref, self._shares)[self._order]
         ff = tau + self._kv * v_ref[self._pin_v]
-        ctrl = np.clip(q_ref[self._pin_q] + ff / self._kp, self._low, self._high)
+        ctrl = q_ref[self._pin_q] + ff / self._kp
+        if MODE == 3.0:
+            e = self._est
+            for side, (pc, f) in self._feet.items():
+                idx = self._ankles[side]
+                tau_a = self.ankle_torque.torques_f(e.q, side, pc, f)
+                ctrl[idx] = e.q[self._pin_q[idx]] + (tau_a + self._kv[idx] * e.v[self._pin_v[idx]]) / self._kp[idx]
+        if MODE == 2.0 and getattr(self, "_ss", None) is not None:
+            side, cop, e = self._ss
+            idx = self._ankles[side]
+            tau_a = self.ankle_torque.torques(e.q, side, cop, e.com, self._lip_p(cop))
+            ctrl[idx] = e.q[self._pin_q[idx]] + (tau_a + self._kv[idx] * e.v[self._pin_v[idx]]) / self._kp[idx]
+        ctrl = np.clip(ctrl, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
         self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)

@@ -90,3 +90,48 @@ class MultibodyOffset:
             self.ldot += self.alpha * (raw - self.ldot)
         self._last = ang
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
+
+
+class AnkleTorques:
+    """Ankle torques that put one stance sole's CoP at a given point (static foot)."""
+
+    def __init__(self, robot: RobotModel, omega: float) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.omega = omega
+        self.mass = robot.total_mass
+        self._idx_v = np.asarray(robot.pin_idx_v)
+        self.ankle_v = {
+            side: [int(self._idx_v[robot.joint_names.index(f"{side}_{n}")]) for n in ("ankle_pitch", "ankle_roll")]
+            for side in SIDES
+        }
+
+    def torques(self, q, side, cop, com, p_lip, fz=None):
+        m, d = self.model, self.data
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        fid = self.robot.sole_frame_ids[side]
+        jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        o = d.oMf[fid].translation
+        w2 = self.omega**2
+        fz = self.mass * GRAVITY if fz is None else fz
+        f = np.array([self.mass * w2 * (com[0] - p_lip[0]), self.mass * w2 * (com[1] - p_lip[1]), fz])
+        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
+        wrench = np.concatenate([f, np.cross(r, f)])
+        tau = g - jac.T @ wrench
+        return tau[self.ankle_v[side]]
+
+    def torques_f(self, q, side, cop, f):
+        m, d = self.model, self.data
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        fid = self.robot.sole_frame_ids[side]
+        jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        o = d.oMf[fid].translation
+        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
+        wrench = np.concatenate([f, np.cross(r, f)])
+        tau = g - jac.T @ wrench
+        return tau[self.ankle_v[side]]
