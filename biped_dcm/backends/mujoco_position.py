@@ -73,6 +73,8 @@ OFFSET_MAX = _E.get("OFFMAX", OFFSET_MAX)
 COP_MARGIN = _E.get("MARGIN", COP_MARGIN)
 MODE = _E.get("MODE", 0.0)
 FOOT_MARGIN = _E.get("FMARGIN", 0.01)
+FZMODE = _E.get("FZMODE", 0.0)
+OFFDS = _E.get("OFFDS", 1.0)
 
 
 class PositionServos:
@@ -119,6 +121,7 @@ class PositionServos:
         # The servos' torque of the step just taken (MuJoCo's actuator force, updated in
         # place by mj_step2): what the judge compares with the motor limits.
         self._tau = data.actuator_force
+        self._data = data
         self.com: ComReference | None = None
         self.force_difference = ForceDifference()
         self.ankle = AnkleAdmittance()
@@ -213,7 +216,7 @@ class PositionServos:
                 feet[side] = (pc, sh)
             self._shares = {"left": 1.0 - s, "right": s}
         fxy = self.ankle_torque.mass * self.omega**2 * (est.com[:2] - p_lip)
-        self._feet = {side: (pc, np.array([sh * fxy[0], sh * fxy[1], est.foot_fz[0 if side == "left" else 1]])) for side, (pc, sh) in feet.items()}
+        self._feet = {side: (pc, np.array([sh * fxy[0], sh * fxy[1], (sh * self.ankle_torque.mass * 9.81) if FZMODE == 0 else est.foot_fz[0 if side == "left" else 1]])) for side, (pc, sh) in feet.items()}
         self._est = est
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
 
@@ -258,4 +261,6 @@ class PositionServos:
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
         self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)
+        if OFFDS == 0.0 and len(stance) == 2:
+            self._offset[:] = 0.0
         return JointCommand(ctrl, self._tau, self._cop_asked.copy())
