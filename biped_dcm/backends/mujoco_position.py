@@ -42,6 +42,7 @@ from biped_dcm.robot.model import RobotModel
 from biped_dcm.robot.reference_dynamics import MultibodyOffset, StaticTorques
 from biped_dcm.robot.stabilizer import (
     AnkleAdmittance,
+    ComObserver,
     ComReference,
     ForceDifference,
     load_share,
@@ -75,6 +76,16 @@ MODE = _E.get("MODE", 0.0)
 FOOT_MARGIN = _E.get("FMARGIN", 0.01)
 FZMODE = _E.get("FZMODE", 0.0)
 OFFDS = _E.get("OFFDS", 1.0)
+LAND_ZONE = _E.get("LZONE", 0.02)
+LAND_DEPTH = _E.get("LDEPTH", 0.0)
+LAND_SPEED = _E.get("LSPEED", 0.0)
+LAND_MAX = 0.02
+FBTAU = _E.get("FBTAU", 0.0)
+KINCOM = _E.get("KINCOM", 0.0) == 1.0
+LAT = _E.get("LAT", 0.0)
+WSFB = _E.get("WSFB", 1.0) == 1.0
+OBS = _E.get("OBS", 0.0)
+FD3 = _E.get("FD3", 0.0) == 1.0
 
 
 class PositionServos:
@@ -113,7 +124,7 @@ class PositionServos:
         self._kp = model.actuator_gainprm[:, 0].copy()
         self._kv = -model.actuator_biasprm[:, 2].copy()
         self.static = StaticTorques(robot)
-        self.offset = MultibodyOffset(robot, dt)
+        self.offset = MultibodyOffset(robot, dt, _E.get("OFFTAU", 0.01))
         self._offset = np.zeros(2)  # of the last tick's setpoint motion
         self._shares: dict[str, float] = {}
         self._low = model.actuator_ctrlrange[:, 0].copy()
@@ -131,6 +142,14 @@ class PositionServos:
         self._ankles = {side: np.array([i for i, n in enumerate(names) if n.startswith(side) and "ankle" in n]) for side in ("left", "right")}
         self._ankle_joint_idx = {side: [robot.joint_names.index(names[i]) for i in self._ankles[side]] for side in ("left", "right")}
         self._ss = None
+        self._search = {"left": 0.0, "right": 0.0}
+        self._pending = {}
+        from biped_dcm.robot.reference_dynamics import KinematicCom
+        self.kin_com = KinematicCom(robot)
+        self._fb_reset = True
+        self._fb_com = None
+        self._walking = False
+        self._obs = None
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
         self._polygon_key: tuple | None = None
@@ -193,17 +212,43 @@ class PositionServos:
         rot_2, pos_2 = tgt.swing_pose
         p_lip = cop - self._offset
         feet = {}
+        est_com = est.com
+        if OBS > 0.0:
+            if self._obs is None:
+                self._obs = ComObserver(self.omega, OBS, est.com, est.com_vel)
+            oc = self._obs.update(p_lip, est.com, dt)
+            est_com = np.array([oc[0], oc[1], est.com[2]])
         if len(stance) == 1:
-            com = tgt.com
+            com = tgt.com if OBS <= 0.0 else np.array([est_com[0], est_com[1], tgt.com[2]])
+            self._walking = True
             self._reset_com = True
+            self._fb_reset = True
             feet[stance[0]] = (cop, 1.0)
             self._shares = {stance[0]: 1.0}
+            if FD3:
+                self.force_difference.relax(dt)
         else:
             if getattr(self, "_reset_com", False):
-                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+                if OBS > 0.0:
+                    self.com = ComReference(self.omega, COM_ADMITTANCE, est_com, self._obs.lip.com_vel)
+                else:
+                    self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
                 self._reset_com = False
             com_xy = self.com.update(p_lip, est.cop - self._offset, dt)
-            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
+            if FBTAU > 0.0:
+                if getattr(self, "_fb_com", None) is None or self._fb_reset:
+                    self._fb_com = est.com[:2].copy()
+                self._fb_com += (1.0 - math.exp(-dt / FBTAU)) * (est.com[:2] - self._fb_com)
+                self._fb_reset = False
+                com_xy = com_xy + COM_FEEDBACK * (com_xy - self._fb_com)
+            elif KINCOM:
+                anchor = "left" if est.foot_fz[0] >= est.foot_fz[1] else "right"
+                lp = self._landed[anchor]
+                ck = self.kin_com.com(est.q, anchor, lp.rotation, lp.translation)
+                com_xy = com_xy + COM_FEEDBACK * (com_xy - ck[:2])
+            else:
+                fb = COM_FEEDBACK if (self._walking or WSFB) else 0.0
+                com_xy = com_xy + fb * (com_xy - est_com[:2])
             com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
@@ -215,6 +260,32 @@ class PositionServos:
                 pc = np.clip(c[:2] + d, c[:2] - np.array([hx, hy]) + FOOT_MARGIN, c[:2] + np.array([hx, hy]) - FOOT_MARGIN)
                 feet[side] = (pc, sh)
             self._shares = {"left": 1.0 - s, "right": s}
+            if FD3:
+                fz_left, fz_right = est.foot_fz.tolist()
+                dz = self.force_difference.update(cop, left, right, fz_left, fz_right, dt)
+                half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz
+                pos_1 = pos_1 + np.array([0.0, 0.0, half])
+                pos_2 = pos_2 + np.array([0.0, 0.0, -half])
+        # Landing by force: a descending swing sole is aimed below the ground near its
+        # end; a stance sole that carries nothing is lowered until it does.
+        if tgt.swing is not None:
+            self._search[tgt.swing.side] = 0.0
+            if tgt.swing.velocity[2] < 0.0 and pos_2[2] < LAND_ZONE:
+                pos_2 = pos_2 - np.array([0.0, 0.0, LAND_DEPTH * (1.0 - pos_2[2] / LAND_ZONE)])
+        for side in stance:
+            i = 0 if side == "left" else 1
+            if self._pending.get(side, False):
+                if est.foot_fz[i] < 30.0:
+                    self._search[side] = min(self._search[side] + LAND_SPEED * dt, LAND_MAX)
+                else:
+                    self._pending[side] = False
+        for side in ("left", "right"):
+            if side not in stance:
+                self._pending[side] = True
+        limb1 = tgt.stance
+        pos_1 = pos_1 - np.array([0.0, 0.0, self._search[limb1]])
+        if len(stance) == 2:
+            pos_2 = pos_2 - np.array([0.0, 0.0, self._search[stance[0] if stance[0] != limb1 else stance[1]]])
         fxy = self.ankle_torque.mass * self.omega**2 * (est.com[:2] - p_lip)
         self._feet = {side: (pc, np.array([sh * fxy[0], sh * fxy[1], (sh * self.ankle_torque.mass * 9.81) if FZMODE == 0 else est.foot_fz[0 if side == "left" else 1]])) for side, (pc, sh) in feet.items()}
         self._est = est
@@ -251,7 +322,7 @@ class PositionServos:
             for side, (pc, f) in self._feet.items():
                 idx = self._ankles[side]
                 tau_a = self.ankle_torque.torques_f(e.q, side, pc, f)
-                ctrl[idx] = e.q[self._pin_q[idx]] + (tau_a + self._kv[idx] * e.v[self._pin_v[idx]]) / self._kp[idx]
+                ctrl[idx] = e.q[self._pin_q[idx]] + LAT * e.v[self._pin_v[idx]] + (tau_a + self._kv[idx] * e.v[self._pin_v[idx]]) / self._kp[idx]
         if MODE == 2.0 and getattr(self, "_ss", None) is not None:
             side, cop, e = self._ss
             idx = self._ankles[side]

@@ -135,3 +135,21 @@ class AnkleTorques:
         wrench = np.concatenate([f, np.cross(r, f)])
         tau = g - jac.T @ wrench
         return tau[self.ankle_v[side]]
+
+
+class KinematicCom:
+    """The whole-body COM from the joint encoders alone, the sole of ``side`` standing at
+    a given pose."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+
+    def com(self, q, side, rot, pos):
+        m, d = self.model, self.data
+        c = pin.centerOfMass(m, d, q)
+        pin.updateFramePlacements(m, d)
+        sole = d.oMf[self.robot.sole_frame_ids[side]]
+        r = rot @ sole.rotation.T
+        return pos + r @ (c - sole.translation)

@@ -194,3 +194,21 @@ def tilt(roll: float, pitch: float) -> np.ndarray:
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     return ry @ rx
+
+
+class ComObserver:
+    """A smooth estimate of the horizontal COM: the LIP driven by the ZMP asked of the
+    feet, corrected towards the estimated COM (a Luenberger observer of bandwidth
+    ``bandwidth``, critically damped)."""
+
+    def __init__(self, omega: float, bandwidth: float, com, com_vel) -> None:
+        self.lip = ComReference(omega, 0.0, com, com_vel)
+        self.l1 = 2.0 * bandwidth
+        self.l2 = bandwidth * bandwidth
+
+    def update(self, zmp, com_meas, dt: float) -> np.ndarray:
+        c = self.lip.update(zmp, (math.nan, math.nan), dt)
+        e = np.asarray(com_meas, dtype=float)[:2] - c
+        c += self.l1 * dt * e
+        self.lip.com_vel += self.l2 * dt * e
+        return c
