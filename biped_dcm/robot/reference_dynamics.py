@@ -17,6 +17,15 @@ under the robot's weight, compensated).
 centroidal angular momentum ``L`` (about the COM): with it the COM obeys the LIP of ZMP
 ``p`` when the feet's CoP is at ``p`` plus the shift. ``dL/dt`` is the difference of
 ``L(q_ref, v_ref)`` over a tick, low-pass filtered (time constant ``filter``).
+
+:class:`AnkleTorques`: the ankle torques that make a stance sole's ground reaction have
+its CoP at a chosen point. The foot is the last body of its leg, so at rest the ankle
+rows of the equations of motion read ``tau = g_a(q) - J_a^T w``: ``g_a`` the gravity
+torque of the foot itself (the generalised gravity's ankle rows), ``J_a`` the ankle
+columns of the sole frame's Jacobian (world-aligned) and ``w = (f, (p - o) x f)`` the
+ground wrench at the sole origin ``o`` for the force ``f`` applied at the CoP ``p`` (on
+the sole's plane). The position joint level makes a stance ankle's servo deliver that
+torque.
 """
 
 from __future__ import annotations
@@ -92,64 +101,40 @@ class MultibodyOffset:
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
 
 
+
 class AnkleTorques:
-    """Ankle torques that put one stance sole's CoP at a given point (static foot)."""
+    """Ankle torques for a chosen CoP of each stance sole (module doc).
 
-    def __init__(self, robot: RobotModel, omega: float) -> None:
-        self.robot = robot
-        self.model = robot.pin_model
-        self.data = self.model.createData()
-        self.omega = omega
-        self.mass = robot.total_mass
-        self._idx_v = np.asarray(robot.pin_idx_v)
-        self.ankle_v = {
-            side: [int(self._idx_v[robot.joint_names.index(f"{side}_{n}")]) for n in ("ankle_pitch", "ankle_roll")]
-            for side in SIDES
-        }
-
-    def torques(self, q, side, cop, com, p_lip, fz=None):
-        m, d = self.model, self.data
-        g = pin.computeGeneralizedGravity(m, d, q)
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        fid = self.robot.sole_frame_ids[side]
-        jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        o = d.oMf[fid].translation
-        w2 = self.omega**2
-        fz = self.mass * GRAVITY if fz is None else fz
-        f = np.array([self.mass * w2 * (com[0] - p_lip[0]), self.mass * w2 * (com[1] - p_lip[1]), fz])
-        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
-        wrench = np.concatenate([f, np.cross(r, f)])
-        tau = g - jac.T @ wrench
-        return tau[self.ankle_v[side]]
-
-    def torques_f(self, q, side, cop, f):
-        m, d = self.model, self.data
-        g = pin.computeGeneralizedGravity(m, d, q)
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        fid = self.robot.sole_frame_ids[side]
-        jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        o = d.oMf[fid].translation
-        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
-        wrench = np.concatenate([f, np.cross(r, f)])
-        tau = g - jac.T @ wrench
-        return tau[self.ankle_v[side]]
-
-
-class KinematicCom:
-    """The whole-body COM from the joint encoders alone, the sole of ``side`` standing at
-    a given pose."""
+    Args:
+        robot: the robot model.
+    """
 
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
         self.model = robot.pin_model
         self.data = self.model.createData()
+        idx_v = np.asarray(robot.pin_idx_v)
+        #: Pinocchio velocity index of (ankle pitch, ankle roll) of each side.
+        self.ankle_v = {
+            side: idx_v[[robot.joint_names.index(f"{side}_ankle_{n}") for n in ("pitch", "roll")]]
+            for side in SIDES
+        }
 
-    def com(self, q, side, rot, pos):
+    def torques(self, q: np.ndarray, soles: dict) -> dict[str, np.ndarray]:
+        """``{side: (pitch, roll) torque [N m]}`` at Pinocchio ``q`` for ``soles``:
+        ``{side: (cop (2,) [m, world], force (3,) [N, world, the ground's on the sole])}``."""
         m, d = self.model, self.data
-        c = pin.centerOfMass(m, d, q)
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        sole = d.oMf[self.robot.sole_frame_ids[side]]
-        r = rot @ sole.rotation.T
-        return pos + r @ (c - sole.translation)
+        out = {}
+        for side, (cop, force) in soles.items():
+            fid = self.robot.sole_frame_ids[side]
+            jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            o = d.oMf[fid].translation
+            f = np.asarray(force, dtype=float)
+            r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
+            wrench = np.concatenate([f, np.cross(r, f)])
+            cols = self.ankle_v[side]
+            out[side] = g[cols] - jac[:, cols].T @ wrench
+        return out

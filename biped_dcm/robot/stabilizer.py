@@ -1,24 +1,26 @@
 """The stabiliser of the position joint level: how a robot whose joints follow position
 setpoints realises a commanded ZMP (numpy only, no robot model).
 
-A position-controlled robot is kinematic: the ground reaction is whatever its commanded
-motion demands. So the ZMP command is turned into motion, and the sole force sensors
-close the loop on what the ground actually did:
+With stiff servos holding every joint, the ground reaction is whatever the commanded
+motion demands. The position joint level (:mod:`biped_dcm.backends.mujoco_position`)
+therefore realises the ZMP command two ways, and these are their laws:
 
-- :class:`ComReference` (COM admittance): the COM reference moves as the linear inverted
-  pendulum driven by the commanded ZMP, ``c'' = w^2 (c - p)``, the ZMP shifted against
-  the measured ZMP error, ``p = p_cmd - k_zmp (p_meas - p_cmd)``: a CoP that lands ahead
-  of the command accelerates the COM forward, which moves the realised ZMP back
+- :class:`ComReference` (COM admittance, double support): with both soles on the ground
+  the legs form a closed chain and the COM moves only as the joints move it, so the COM
+  reference moves as the linear inverted pendulum driven by the commanded ZMP,
+  ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
+  ``p = p_cmd - k_zmp (p_meas - p_cmd)``: a CoP that lands ahead of the command
+  accelerates the COM forward, which moves the realised ZMP back
   (``p_realised = c - c''/w^2``). Integrated exactly over each tick.
+- :func:`split_cop` (wrench distribution, double support): the CoP asked of the feet
+  split into one CoP and one load share per sole; each sole's ankle is then driven to
+  put its CoP there.
 - :class:`ForceDifference` (double support): the relative height of the two soles is
-  an admittance on the error of the difference of their vertical loads, so that the
-  load passes from one foot to the other as the command asks, whatever millimetres the
-  heights are off. The asked split is :func:`load_share` of the commanded ZMP.
-- :class:`AnkleAdmittance` (single support): the stance sole's roll and pitch setpoint
-  is an admittance on its CoP error: the sole is asked to turn towards where the CoP
-  must go, so the stiff ankle servo presses that edge down.
+  an admittance on the error of the difference of their vertical loads, so that a sole
+  that carries less than its share (a late touch-down, a millimetre of height error) is
+  lowered until it does. The asked split is :func:`load_share` of the commanded ZMP.
 
-The two admittances share one law, :class:`LeakyAdmittance`:
+:class:`ForceDifference` integrates :class:`LeakyAdmittance`:
 ``x' = gain * error - x / leak``, clamped to ``+-limit``, integrated exactly for an
 error held over the tick.
 """
@@ -156,59 +158,24 @@ class ForceDifference:
         return float(self.law.relax(dt)[0])
 
 
-@dataclass(frozen=True)
-class AnkleGains:
-    """Gains of :class:`AnkleAdmittance`: ``gain`` [rad/(m s)], ``leak`` [s], ``limit`` [rad]."""
+def split_cop(cop, foot_a, foot_b, half: tuple[float, float], margin: float):
+    """The CoP ``cop`` (2,) [m] asked of two soles, split into one CoP per sole and the
+    share of the vertical load each carries (wrench distribution).
 
-    gain: float = 2.0
-    leak: float = 0.3
-    limit: float = 0.05
+    The shares are :func:`load_share`'s (where ``cop`` projects on the segment from sole
+    centre ``a`` to sole centre ``b``); each sole's CoP is its centre moved by what is left,
+    ``cop`` minus that projection, clamped to the sole's rectangle (half length and width
+    ``half`` [m], world-aligned) shrunk by ``margin`` [m]. Without clamping the
+    load-weighted mean of the two CoPs is ``cop`` itself.
 
-
-class AnkleAdmittance:
-    """The stance sole's setpoint rotation ``(roll, pitch)`` [rad] from its CoP error.
-
-    A CoP behind the asked one (x) needs the toe pressed down: pitch (about +y) grows
-    with ``p_asked_x - p_measured_x``; a CoP right of the asked one (y) needs the left
-    edge pressed down: roll (about +x) grows with ``p_measured_y - p_asked_y``.
+    Returns:
+        ``((cop_a (2,), share_a), (cop_b (2,), share_b))``, ``share_a + share_b = 1``.
     """
-
-    def __init__(self, gains: AnkleGains = AnkleGains()) -> None:
-        self.law = LeakyAdmittance(gains.gain, gains.leak, gains.limit, size=2)
-
-    def update(self, cop_asked, cop_measured, dt: float) -> np.ndarray:
-        """One tick; returns ``(roll, pitch)`` (its buffer). A NaN measured CoP relaxes."""
-        d = np.asarray(cop_asked, dtype=float)[:2] - np.asarray(cop_measured, dtype=float)[:2]
-        if np.isnan(d).any():
-            return self.law.relax(dt)
-        return self.law.update((-d[1], d[0]), dt)
-
-    def relax(self, dt: float) -> np.ndarray:
-        return self.law.relax(dt)
-
-
-def tilt(roll: float, pitch: float) -> np.ndarray:
-    """The rotation (3, 3) ``R_y(pitch) R_x(roll)`` (world frame, small angles)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    return ry @ rx
-
-
-class ComObserver:
-    """A smooth estimate of the horizontal COM: the LIP driven by the ZMP asked of the
-    feet, corrected towards the estimated COM (a Luenberger observer of bandwidth
-    ``bandwidth``, critically damped)."""
-
-    def __init__(self, omega: float, bandwidth: float, com, com_vel) -> None:
-        self.lip = ComReference(omega, 0.0, com, com_vel)
-        self.l1 = 2.0 * bandwidth
-        self.l2 = bandwidth * bandwidth
-
-    def update(self, zmp, com_meas, dt: float) -> np.ndarray:
-        c = self.lip.update(zmp, (math.nan, math.nan), dt)
-        e = np.asarray(com_meas, dtype=float)[:2] - c
-        c += self.l1 * dt * e
-        self.lip.com_vel += self.l2 * dt * e
-        return c
+    a = np.asarray(foot_a, dtype=float)[:2]
+    b = np.asarray(foot_b, dtype=float)[:2]
+    share_b = load_share(cop, a, b)
+    rest = np.asarray(cop, dtype=float)[:2] - (a + share_b * (b - a))
+    reach = np.array([half[0] - margin, half[1] - margin])
+    cop_a = a + np.clip(rest, -reach, reach)
+    cop_b = b + np.clip(rest, -reach, reach)
+    return (cop_a, 1.0 - share_b), (cop_b, share_b)
