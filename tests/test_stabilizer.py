@@ -1,5 +1,6 @@
-"""The position joint level's stabiliser, piece by piece against closed forms and hand
-computations (biped_dcm/robot/stabilizer.py), and the position joint level on the robot."""
+"""The position joint level's stabiliser, piece by piece against closed forms, hand
+computations and MuJoCo (biped_dcm/robot/stabilizer.py, the ankle torques of
+biped_dcm/robot/reference_dynamics.py), and the position joint level on the robot."""
 
 from __future__ import annotations
 
@@ -9,15 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from biped_dcm.robot.reference_dynamics import AnkleTorques
 from biped_dcm.robot.stabilizer import (
-    AnkleAdmittance,
-    AnkleGains,
     ComReference,
     ForceDifference,
     ForceDifferenceGains,
     LeakyAdmittance,
     load_share,
-    tilt,
+    split_cop,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,34 +122,103 @@ def test_force_difference_sign_and_magnitude_by_hand():
     assert dz == pytest.approx(expected * math.exp(-1000 * DT / 0.2), rel=1e-9)
 
 
-def test_ankle_admittance_turns_the_sole_towards_the_asked_cop():
-    """CoP 10 mm behind and 5 mm left of the asked one: pitch > 0 (toe down, pressing the
-    front) and roll > 0 (right edge down), k T (1 - exp(-dt/T)) times the errors after a
-    tick; checked on the rotation itself: the sole's side towards the asked CoP goes down."""
-    ank = AnkleAdmittance(AnkleGains(gain=2.0, leak=0.3, limit=0.05))
-    asked, measured = np.array([0.01, 0.0]), np.array([0.0, 0.005])
-    roll, pitch = ank.update(asked, measured, DT).tolist()
-    scale = 2.0 * 0.3 * (1.0 - math.exp(-DT / 0.3))
-    assert pitch == pytest.approx(scale * 0.01, rel=1e-12)
-    assert roll == pytest.approx(scale * 0.005, rel=1e-12)
-    r = tilt(roll, pitch)
-    towards = np.array([*(asked - measured), 0.0])  # the direction the CoP must go
-    assert (r @ towards)[2] < 0.0  # that side of the sole is turned down
-    assert np.allclose(ank.update(asked, [np.nan, np.nan], DT), ank.law.x)
+def test_split_cop_keeps_the_asked_cop_as_the_load_weighted_mean():
+    """Soles at (0, 0) and (0.3, 0.3): a CoP 20 mm off the segment between them, a quarter
+    of the way along, is split 3/4 : 1/4 with each sole's CoP its centre moved by the
+    same 20 mm offset, and the load-weighted mean of the two is the asked CoP."""
+    a, b = np.array([0.0, 0.0]), np.array([0.3, 0.3])
+    normal = np.array([-1.0, 1.0]) / math.sqrt(2.0)
+    cop = a + 0.25 * (b - a) + 0.02 * normal
+    (cop_a, share_a), (cop_b, share_b) = split_cop(cop, a, b, (0.11, 0.06), 0.01)
+    assert (share_a, share_b) == pytest.approx((0.75, 0.25))
+    np.testing.assert_allclose(cop_a, a + 0.02 * normal, atol=1e-15)
+    np.testing.assert_allclose(cop_b, b + 0.02 * normal, atol=1e-15)
+    np.testing.assert_allclose(share_a * cop_a + share_b * cop_b, cop, atol=1e-15)
 
 
-def test_tilt_is_a_rotation():
-    r = tilt(0.03, -0.02)
-    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-15)
-    assert np.linalg.det(r) == pytest.approx(1.0)
+def test_split_cop_keeps_each_sole_cop_inside_its_sole():
+    """A CoP 0.2 m beside both soles: each sole's share is clamped to its rectangle
+    shrunk by the margin (half sizes 0.11 x 0.06 m, margin 0.01 m); a CoP beyond the
+    front sole loads it alone."""
+    a, b = np.array([0.0, 0.15]), np.array([0.0, -0.15])
+    (cop_a, _), (cop_b, _) = split_cop([0.2, 0.0], a, b, (0.11, 0.06), 0.01)
+    np.testing.assert_allclose(cop_a, [0.10, 0.15])
+    np.testing.assert_allclose(cop_b, [0.10, -0.15])
+    (_, share_a), (cop_b, share_b) = split_cop([0.0, -0.3], a, b, (0.11, 0.06), 0.01)
+    assert (share_a, share_b) == (0.0, 1.0)
+    np.testing.assert_allclose(cop_b, [0.0, -0.2])
 
 
-def test_position_joint_level_walks_the_steps_and_its_fall_is_detected(tmp_path):
+def _foot_statics(cop, sole, force):
+    """The ankle torques (pitch about +y, roll about +x) that hold a foot standing level
+    with its ankle straight above the sole centre, by hand from the MJCF: the ground force
+    ``force`` at ``cop`` (ankle 0.08 m above the sole) and the foot's own weight (0.972 kg
+    at 0.0782 m ahead of the ankle)."""
+    dx, dy = cop[0] - sole[0], cop[1] - sole[1]
+    fx, fy, fz = force
+    h, weight, ahead = 0.08, 0.972 * 9.81, 0.0782
+    pitch = dx * fz + h * fx - weight * ahead  # toe pressed down for a CoP ahead
+    roll = -dy * fz - h * fy  # the left edge pressed down for a CoP to the left
+    return np.array([pitch, roll])
+
+
+def test_ankle_torques_are_the_foot_statics_by_hand(robot):
+    """At the stand pose (soles level, ankles above the sole centres): the torques that
+    put a sole's CoP at a point are the moments of the ground force about the ankle axes
+    plus the foot's weight, computed by hand (both sides, several CoPs and forces)."""
+    import pinocchio as pin
+
+    q = np.array(robot.q_stand)
+    data = robot.pin_model.createData()
+    pin.framesForwardKinematics(robot.pin_model, data, q)
+    ankles = AnkleTorques(robot)
+    for side in ("left", "right"):
+        sole = data.oMf[robot.sole_frame_ids[side]].translation
+        for offset, force in (
+            ((0.0, 0.0), (0.0, 0.0, 0.0)),
+            ((0.03, 0.0), (0.0, 0.0, 260.0)),
+            ((-0.05, 0.02), (15.0, -8.0, 180.0)),
+        ):
+            cop = sole[:2] + np.array(offset)
+            tau = ankles.torques(q, {side: (cop, np.array(force))})[side]
+            np.testing.assert_allclose(tau, _foot_statics(cop, sole, force), atol=1e-3)
+
+
+def test_ankle_torques_agree_with_mujoco_in_a_bent_pose(robot):
+    """In a pose with every joint bent: Pinocchio's ankle torques equal MuJoCo's gravity
+    force on the ankle dofs minus the ankle columns of MuJoCo's sole-site Jacobian times
+    the same ground wrench (an independent model of the same MJCF)."""
+    import mujoco
+
+    from biped_dcm.robot.model import load_mujoco
+
+    q = np.array(robot.q_stand)
+    q[7:] += 0.1 * np.sin(np.arange(1, 13))
+    m, d = load_mujoco(scene=True)
+    d.qpos[:] = robot.q_pin_to_mj(q)
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    ankles = AnkleTorques(robot)
+    for side in ("left", "right"):
+        site = m.site(f"{side}_sole").id
+        o = d.site_xpos[site]
+        cop, force = o[:2] + np.array([0.04, -0.015]), np.array([12.0, 5.0, 240.0])
+        tau = ankles.torques(q, {side: (cop, force)})[side]
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp, jr, site)
+        moment = np.cross(np.array([cop[0] - o[0], cop[1] - o[1], 0.0]), force)
+        generalised = d.qfrc_bias - jp.T @ force - jr.T @ moment
+        dofs = [m.jnt_dofadr[m.joint(f"{side}_ankle_{n}").id] for n in ("pitch", "roll")]
+        np.testing.assert_allclose(tau, generalised[dofs], rtol=1e-6, atol=1e-6)
+
+
+def test_position_joint_level_walks_the_section4_gait(tmp_path):
     """End to end on the robot, ``joint_level = "position"`` (the section-4 walk under the
-    end-of-step controller): the results carry the resolved ``[robot]`` table, each of the
-    first four steps ends with the true DCM within 15 mm of the plan, the servos stay
-    inside their force range, and the fall in the last step (the known limit, README) is
-    detected and explained physically."""
+    end-of-step controller, scenarios/walk_section4_end_of_step_position.toml): it walks
+    and meets the position level's acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20
+    mm, touch-down error <= 15 mm; the scenario's [expect]), every step ends with the true
+    DCM within 5 mm of the plan (measured: at most 1.0 mm), the results carry the resolved ``[robot]`` table and the
+    servos stay inside their force range."""
     import json
 
     from biped_dcm.cli import main
@@ -159,10 +228,13 @@ def test_position_joint_level_walks_the_steps_and_its_fall_is_detected(tmp_path)
     assert main(["run", str(path), "--out", str(out), "--no-rrd", "--quiet"]) == 0
     r = json.loads((out / "walk_section4_end_of_step_position.json").read_text())
     assert r["robot"]["joint_level"] == "position"
-    errors = [s["dcm_end_error"] for s in r["steps"][:4]]
-    assert all(e is not None and e < 0.015 for e in errors), errors
-    assert r["metrics"]["torque_limit_ratio_max"] <= 1.0 + 1e-9
-    assert r["fell"] and r["fall_time"] > 4.0 and r["fall_cause"] == "sole_tipping"
+    assert not r["fell"] and r["passed"], r["failures"]
+    m = r["metrics"]
+    assert m["dcm_error_rms"] <= 0.015 and m["zmp_cop_rms"] <= 0.020
+    assert m["touchdown_error_max"] <= 0.015
+    errors = [s["dcm_end_error"] for s in r["steps"]]
+    assert len(errors) == 5 and all(e is not None and e < 0.005 for e in errors), errors
+    assert m["torque_limit_ratio_max"] <= 1.0 + 1e-9
 
 
 def test_results_robot_object_is_the_resolved_robot_table_and_null_on_the_point_mass(tmp_path):
