@@ -217,8 +217,8 @@ def test_position_joint_level_walks_the_section4_gait(tmp_path):
     end-of-step controller, scenarios/walk_section4_end_of_step_position.toml): it walks
     and meets the position level's acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20
     mm, touch-down error <= 15 mm; the scenario's [expect]), every step ends with the true
-    DCM within 5 mm of the plan (measured: at most 1.0 mm), the results carry the resolved ``[robot]`` table and the
-    servos stay inside their force range."""
+    DCM within 5 mm of the plan (measured: at most 1.0 mm), the results carry the
+    resolved ``[robot]`` table and the servos stay inside their force range."""
     import json
 
     from biped_dcm.cli import main

@@ -101,7 +101,6 @@ class MultibodyOffset:
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
 
 
-
 class AnkleTorques:
     """Ankle torques for a chosen CoP of each stance sole (module doc).
 
