@@ -17,7 +17,8 @@ joints, base, COM and the sensed sole loads; never MuJoCo's state):
   joints: the IK's COM target is the reference of
   :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP driven by the LIP ZMP, with
   the COM admittance on the measured CoP error; restarted from the estimate at each
-  double support) plus :data:`COM_FEEDBACK` times the reference minus the estimated COM;
+  double support and pulled towards it at :data:`COM_PULL`) plus :data:`COM_FEEDBACK`
+  times the reference minus the estimated COM;
   the asked CoP is split over the two soles (:func:`~biped_dcm.robot.stabilizer.split_cop`)
   and the soles' setpoint heights differ by ``dz`` of
   :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``).
@@ -54,6 +55,13 @@ from biped_dcm.support import SupportPolygon
 
 #: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
 COM_ADMITTANCE = 0.2
+#: Rate at which the double support's COM reference is pulled towards the estimated COM
+#: state [1/s] (:meth:`~biped_dcm.robot.stabilizer.ComReference.pull`): without it the
+#: reference, an unstable pendulum, runs away from the robot whenever one sole carries
+#: the load alone (the final double support: the COM target 60 mm off after 1 s, the
+#: barely loaded sole dragged 10 mm); 20 and 150 1/s walked about as well, 400 and more
+#: raised the end-of-step walk's DCM error to 16-20 mm RMS.
+COM_PULL = 50.0
 #: COM position feedback in double support [-]: the IK's COM target is the reference
 #: plus this times the reference minus the estimated COM (the servos' compliance under
 #: the support exchange's load, taken out; without it the robot falls at the third
@@ -150,7 +158,8 @@ class PositionServos:
         else:
             if self.com is None:
                 self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
-            com_xy = self.com.update(p_lip, est.cop - self._offset, dt)
+            self.com.update(p_lip, est.cop - self._offset, dt)
+            com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt)
             com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
             com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
             left_is_1 = tgt.stance == "left"

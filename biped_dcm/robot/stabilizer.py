@@ -11,7 +11,9 @@ therefore realises the ZMP command two ways, and these are their laws:
   ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
   ``p = p_cmd - k_zmp (p_meas - p_cmd)``: a CoP that lands ahead of the command
   accelerates the COM forward, which moves the realised ZMP back
-  (``p_realised = c - c''/w^2``). Integrated exactly over each tick.
+  (``p_realised = c - c''/w^2``). Integrated exactly over each tick, and pulled
+  towards the estimated COM state (:meth:`ComReference.pull`): the pendulum diverges,
+  and a reference left to itself runs away from the robot.
 - :func:`split_cop` (wrench distribution, double support): the CoP asked of the feet
   split into one CoP and one load share per sole; each sole's ankle is then driven to
   put its CoP there.
@@ -102,6 +104,16 @@ class ComReference:
         self.com[:] = p + a * ch + self.com_vel / w * sh
         self.com_vel[:] = a * w * sh + self.com_vel * ch
         self.zmp[:] = p
+        return self.com
+
+    def pull(self, com, com_vel, rate: float, dt: float) -> np.ndarray:
+        """Pull the state towards a measured one, ``com`` and ``com_vel`` (2,) [m, m/s],
+        at ``rate`` [1/s] for ``dt`` [s]: ``x += (1 - exp(-rate dt)) (x_meas - x)``, the
+        exact step of ``x' = rate (x_meas - x)`` with the measurement held (the LIP alone
+        runs away from the robot at ``w`` wherever the two part). Returns the COM."""
+        a = -math.expm1(-rate * dt)
+        self.com += a * (np.asarray(com, dtype=float)[:2] - self.com)
+        self.com_vel += a * (np.asarray(com_vel, dtype=float)[:2] - self.com_vel)
         return self.com
 
 
