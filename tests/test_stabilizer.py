@@ -93,6 +93,21 @@ def test_com_admittance_shifts_the_lip_zmp_against_the_measured_error():
     assert ref.com_vel[0] == pytest.approx(k * 0.01 * OMEGA * math.sinh(OMEGA * DT), rel=1e-12)
 
 
+def test_com_reference_pull_is_the_exponential_approach_to_the_measurement():
+    """Pulled at rate k towards a held measurement (and no LIP motion in between), the
+    gap closes as exp(-k t) exactly, in COM and velocity alike; rate 0 leaves it."""
+    ref = ComReference(OMEGA, k_zmp=0.0, com=[0.02, -0.01], com_vel=[0.1, 0.0])
+    meas_c, meas_v = np.array([0.0, 0.01]), np.array([0.0, 0.05])
+    gap_c, gap_v = ref.com - meas_c, ref.com_vel - meas_v
+    for _ in range(30):
+        ref.pull(meas_c, meas_v, 50.0, DT)
+    np.testing.assert_allclose(ref.com - meas_c, gap_c * math.exp(-50.0 * 30 * DT), rtol=1e-12)
+    np.testing.assert_allclose(ref.com_vel - meas_v, gap_v * math.exp(-1.5), rtol=1e-12)
+    before = ref.com.copy()
+    ref.pull(meas_c, meas_v, 0.0, DT)
+    np.testing.assert_array_equal(ref.com, before)
+
+
 def test_load_share_is_the_projection_on_the_feet_segment():
     a, b = np.array([0.0, 0.0]), np.array([0.3, 0.3])
     assert load_share([0.15, 0.15], a, b) == pytest.approx(0.5)
