@@ -64,8 +64,8 @@ COM_ADMITTANCE = 0.2
 COM_PULL = 50.0
 #: COM position feedback in double support [-]: the IK's COM target is the reference
 #: plus this times the reference minus the estimated COM (the servos' compliance under
-#: the support exchange's load, taken out; without it the robot falls at the third
-#: exchange of the section-4 walk).
+#: the support exchange's load, taken out; with 0 the end-of-step section-4 walk's DCM
+#: error is 13.3 mm RMS instead of 7.2, with 2 9.3 mm).
 COM_FEEDBACK = 5.0
 #: Largest multibody offset used, per axis [m]: at contact switches the IK's re-solve
 #: jolts the setpoint velocity and with it the angular momentum; beyond half a sole's
