@@ -1,30 +1,38 @@
 """The position joint level (``[robot] joint_level = "position"``): the IK's joint
-setpoint goes to the MJCF's own position servos, and a stabiliser on the sole force
-sensors realises the ZMP command (:mod:`biped_dcm.robot.stabilizer`).
+setpoint goes to the MJCF's own position servos, and a stabiliser realises the ZMP
+command (the laws in :mod:`biped_dcm.robot.stabilizer` and
+:mod:`biped_dcm.robot.reference_dynamics`).
 
-Each tick, before the IK (:meth:`PositionServos.targets`), the stabiliser rewrites the
-tick's targets from the estimate (the sensed sole loads and CoP, never MuJoCo's state):
+Each tick, before the IK (:meth:`PositionServos.targets`), from the estimate only (the
+joints, base, COM and the sensed sole loads; never MuJoCo's state):
 
 - the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
   setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`, at most
-  :data:`OFFSET_MAX`), kept :data:`COP_MARGIN` inside the support polygon of the stance
-  soles;
-- COM: the reference of :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP
-  driven by that CoP minus the offset, with the COM admittance on the measured CoP
-  error), plus :data:`COM_FEEDBACK` times the reference minus the estimated COM, at the
-  plan's height;
-- both feet on the ground: the soles' setpoint heights ``+-dz/2`` of
-  :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``);
-- one foot on the ground: its sole's setpoint turned by
-  :class:`~biped_dcm.robot.stabilizer.AnkleAdmittance` on its CoP error.
+  :data:`OFFSET_MAX` per axis), kept :data:`COP_MARGIN` inside the support polygon of the
+  stance soles; its LIP ZMP is that CoP minus the offset;
+- one sole on the ground: that sole's CoP is the asked one, and the IK's COM target is
+  the estimated COM (as on the torque level): the COM is moved by the CoP the stance
+  ankle realises, not by the joints;
+- both soles on the ground: the legs form a closed chain, so the COM is moved by the
+  joints: the IK's COM target is the reference of
+  :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP driven by the LIP ZMP, with
+  the COM admittance on the measured CoP error; restarted from the estimate at each
+  double support and pulled towards it at :data:`COM_PULL`) plus :data:`COM_FEEDBACK`
+  times the reference minus the estimated COM;
+  the asked CoP is split over the two soles (:func:`~biped_dcm.robot.stabilizer.split_cop`)
+  and the soles' setpoint heights differ by ``dz`` of
+  :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``).
 
 Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
-sends ``q_set = q_ref + (tau_static + kv v_ref) / kp`` to the servos (the static torques of
-:class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity):
-force = kp (q_set - q) - kv q' inside each actuator's
-forcerange (the MJCF's gains, unchanged: kp 6000 N m/rad and kv 60 N m s/rad at hips and
-knees, 4000 and 30 at the ankles; the setpoint kept inside the joint range, the
-actuators' ctrlrange).
+sends each servo ``q_set = q_ref + (tau_static + kv v_ref) / kp`` (the static torques of
+:class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity), except
+the ankles of the stance soles: they get ``q_set = q + (tau_ankle + kv q') / kp`` from the
+estimated joint angle and velocity, so that the servo's force ``kp (q_set - q) - kv q'``
+is ``tau_ankle`` of :class:`~biped_dcm.robot.reference_dynamics.AnkleTorques`, the torque
+that puts the sole's CoP where it is asked (the sole's force taken as its share of
+``m g`` vertically and of ``m w^2 (c - p_lip)`` horizontally). The servos are the MJCF's,
+unchanged: kp 6000 N m/rad and kv 60 N m s/rad at hips and knees, 4000 and 30 at the
+ankles; forces inside each actuator's forcerange, setpoints inside the joint range.
 """
 
 from __future__ import annotations
@@ -38,33 +46,36 @@ from biped_dcm.backends.mujoco_estimate import Estimate
 from biped_dcm.backends.mujoco_joint_level import JointCommand
 from biped_dcm.backends.mujoco_phase import SupportPhase
 from biped_dcm.backends.mujoco_targets import TickTargets
-from biped_dcm.robot.model import RobotModel
-from biped_dcm.robot.reference_dynamics import MultibodyOffset, StaticTorques
-from biped_dcm.robot.stabilizer import (
-    AnkleAdmittance,
-    ComReference,
-    ForceDifference,
-    load_share,
-    tilt,
-)
+from biped_dcm.lip import GRAVITY
+from biped_dcm.robot.model import SIDES, RobotModel
+from biped_dcm.robot.reference_dynamics import AnkleTorques, MultibodyOffset, StaticTorques
+from biped_dcm.robot.stabilizer import ComReference, ForceDifference, split_cop
 from biped_dcm.robot.wbc import SwingTask
 from biped_dcm.support import SupportPolygon
 
 #: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
 COM_ADMITTANCE = 0.2
-#: COM position feedback [-]: the IK's COM target is the reference plus this times the
-#: reference minus the estimated COM (the body's tilt on its soles, which the IK does not
-#: see, taken out; lower gains let the robot tip at the support exchanges, a filtered
-#: error makes the loop oscillate).
+#: Rate at which the double support's COM reference is pulled towards the estimated COM
+#: state [1/s] (:meth:`~biped_dcm.robot.stabilizer.ComReference.pull`): without it the
+#: reference, an unstable pendulum, runs away from the robot whenever one sole carries
+#: the load alone (the final double support: the COM target 60 mm off after 1 s, the
+#: barely loaded sole dragged 10 mm); 20 and 150 1/s walked about as well, 400 and more
+#: raised the end-of-step walk's DCM error to 16-20 mm RMS.
+COM_PULL = 50.0
+#: COM position feedback in double support [-]: the IK's COM target is the reference
+#: plus this times the reference minus the estimated COM (the servos' compliance under
+#: the support exchange's load, taken out; with 0 the end-of-step section-4 walk's DCM
+#: error is 13.3 mm RMS instead of 7.2, with 2 9.3 mm).
 COM_FEEDBACK = 5.0
 #: Largest multibody offset used, per axis [m]: at contact switches the IK's re-solve
 #: jolts the setpoint velocity and with it the angular momentum; beyond half a sole's
 #: length an offset is that jolt, not the motion's.
 OFFSET_MAX = 0.1
-#: How far inside the support polygon the CoP asked of the feet stays [m]: the CoP the
-#: robot realises departs from the asked one by some centimetres (the body's tilt on its
-#: soles, the offset's lag), and a realised CoP at an edge tips the sole.
-COP_MARGIN = 0.045
+#: How far inside the support polygon the CoP asked of the feet stays [m] (the stance
+#: ankles realise it to about a centimetre RMS: README, "The position joint level").
+COP_MARGIN = 0.02
+#: How far inside its sole each sole's share of a double-support CoP stays [m].
+SOLE_MARGIN = 0.01
 
 
 class PositionServos:
@@ -73,7 +84,7 @@ class PositionServos:
     Args:
         model, data: the scene, its servos as in the MJCF (``MujocoSim`` with
             ``joint_level = "position"``).
-        robot: the robot model (joint addresses).
+        robot: the robot model (joint addresses, mass).
         omega: the LIP's natural frequency [1/s].
         dt: the tick [s].
         sole_half: half length and width of a sole [m].
@@ -93,6 +104,7 @@ class PositionServos:
         self.omega = omega
         self.dt = dt
         self.sole_half = sole_half
+        self.weight = robot.total_mass * GRAVITY
         # Actuator i drives the joint at Pinocchio q index _pin_q[i].
         joint_of = {int(model.actuator_trnid[i, 0]): i for i in range(model.nu)}
         names = [model.joint(j).name for j in sorted(joint_of, key=joint_of.get)]
@@ -102,18 +114,24 @@ class PositionServos:
         self._pin_v = np.asarray(robot.pin_idx_v)[order]
         self._kp = model.actuator_gainprm[:, 0].copy()
         self._kv = -model.actuator_biasprm[:, 2].copy()
+        # The actuators of (ankle pitch, ankle roll) of each side, AnkleTorques' order.
+        self._ankle_act = {
+            side: np.array([names.index(f"{side}_ankle_{n}") for n in ("pitch", "roll")])
+            for side in SIDES
+        }
         self.static = StaticTorques(robot)
+        self.ankles = AnkleTorques(robot)
         self.offset = MultibodyOffset(robot, dt)
         self._offset = np.zeros(2)  # of the last tick's setpoint motion
         self._shares: dict[str, float] = {}
+        self._soles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._low = model.actuator_ctrlrange[:, 0].copy()
         self._high = model.actuator_ctrlrange[:, 1].copy()
         # The servos' torque of the step just taken (MuJoCo's actuator force, updated in
         # place by mj_step2): what the judge compares with the motor limits.
         self._tau = data.actuator_force
-        self.com: ComReference | None = None
+        self.com: ComReference | None = None  # of the running double support
         self.force_difference = ForceDifference()
-        self.ankle = AnkleAdmittance()
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -123,37 +141,43 @@ class PositionServos:
     def targets(
         self, tgt: TickTargets, est: Estimate, stance: tuple[str, ...], zmp: np.ndarray
     ) -> TickTargets:
-        """The stabilised targets of the tick (module doc), from the estimate only."""
+        """The stabilised targets of the tick (module doc), from the estimate only; keeps
+        each stance sole's CoP and force for :meth:`command`."""
         dt = self.dt
-        if self.com is None:
-            self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
         rot_1, pos_1 = tgt.stance_pose
         rot_2, pos_2 = tgt.swing_pose
-        # The CoP asked of the feet: the commanded ZMP plus the multibody offset, kept
-        # inside the support polygon; the COM reference's LIP ZMP is that CoP minus the
-        # offset (the CoP the feet can realise decides how the COM may accelerate).
         cop = np.asarray(zmp, dtype=float)[:2] + self._offset
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
-        com_xy = self.com.update(cop - self._offset, est.cop - self._offset, dt)
-        com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
-        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
-        if len(stance) == 2:
+        p_lip = cop - self._offset
+        if len(stance) == 1:
+            self.com = None
+            self.force_difference.relax(dt)
+            com = tgt.com  # the estimated COM at the plan's height
+            split = {stance[0]: (cop, 1.0)}
+        else:
+            if self.com is None:
+                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+            self.com.update(p_lip, est.cop - self._offset, dt)
+            com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt)
+            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
+            com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
+            on_left, on_right = split_cop(cop, left, right, self.sole_half, SOLE_MARGIN)
+            split = {"left": on_left, "right": on_right}
             fz_left, fz_right = est.foot_fz.tolist()
             dz = self.force_difference.update(cop, left, right, fz_left, fz_right, dt)
-            self.ankle.relax(dt)
-            share_right = load_share(cop, left, right)
-            self._shares = {"left": 1.0 - share_right, "right": share_right}
-        else:
-            dz = self.force_difference.relax(dt)
-            self._shares = {stance[0]: 1.0}
-            roll, pitch = self.ankle.update(cop, est.cop, dt).tolist()
-            rot_1 = tilt(roll, pitch) @ rot_1
-        half = 0.5 * dz if tgt.stance == "left" else -0.5 * dz  # on limb 1's sole
-        pos_1 = pos_1 + np.array([0.0, 0.0, half])
-        pos_2 = pos_2 + np.array([0.0, 0.0, -half])
+            half = 0.5 * dz if left_is_1 else -0.5 * dz  # on limb 1's sole
+            pos_1 = pos_1 + np.array([0.0, 0.0, half])
+            pos_2 = pos_2 + np.array([0.0, 0.0, -half])
+        # Each sole's force: its share of the weight and of the LIP's horizontal force.
+        f_xy = self.weight / GRAVITY * self.omega**2 * (est.com[:2] - p_lip)
+        self._shares = {side: share for side, (_, share) in split.items()}
+        self._soles = {
+            side: (c, share * np.array([f_xy[0], f_xy[1], self.weight]))
+            for side, (c, share) in split.items()
+        }
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
 
     def _polygon(self, stance: tuple[str, ...]) -> SupportPolygon:
@@ -174,11 +198,16 @@ class PositionServos:
         zmp: np.ndarray,
         swing: SwingTask | None,
     ) -> JointCommand:
-        """The joint setpoint [rad] with the feed-forward (module doc) to the servos, inside
-        their ctrlrange; the CoP asked of the feet as :attr:`JointCommand.cop`."""
+        """The joint setpoints [rad] to the servos (module doc), inside their ctrlrange;
+        the CoP asked of the feet as :attr:`JointCommand.cop`."""
         tau = self.static.torques(q_ref, self._shares)[self._order]
         ff = tau + self._kv * v_ref[self._pin_v]
-        ctrl = np.clip(q_ref[self._pin_q] + ff / self._kp, self._low, self._high)
+        ctrl = q_ref[self._pin_q] + ff / self._kp
+        for side, tau_ankle in self.ankles.torques(est.q, self._soles).items():
+            i = self._ankle_act[side]
+            servo = tau_ankle + self._kv[i] * est.v[self._pin_v[i]]
+            ctrl[i] = est.q[self._pin_q[i]] + servo / self._kp[i]
+        ctrl = np.clip(ctrl, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
         self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)

@@ -17,6 +17,15 @@ under the robot's weight, compensated).
 centroidal angular momentum ``L`` (about the COM): with it the COM obeys the LIP of ZMP
 ``p`` when the feet's CoP is at ``p`` plus the shift. ``dL/dt`` is the difference of
 ``L(q_ref, v_ref)`` over a tick, low-pass filtered (time constant ``filter``).
+
+:class:`AnkleTorques`: the ankle torques that make a stance sole's ground reaction have
+its CoP at a chosen point. The foot is the last body of its leg, so at rest the ankle
+rows of the equations of motion read ``tau = g_a(q) - J_a^T w``: ``g_a`` the gravity
+torque of the foot itself (the generalised gravity's ankle rows), ``J_a`` the ankle
+columns of the sole frame's Jacobian (world-aligned) and ``w = (f, (p - o) x f)`` the
+ground wrench at the sole origin ``o`` for the force ``f`` applied at the CoP ``p`` (on
+the sole's plane). The position joint level makes a stance ankle's servo deliver that
+torque.
 """
 
 from __future__ import annotations
@@ -90,3 +99,41 @@ class MultibodyOffset:
             self.ldot += self.alpha * (raw - self.ldot)
         self._last = ang
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
+
+
+class AnkleTorques:
+    """Ankle torques for a chosen CoP of each stance sole (module doc).
+
+    Args:
+        robot: the robot model.
+    """
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        idx_v = np.asarray(robot.pin_idx_v)
+        #: Pinocchio velocity index of (ankle pitch, ankle roll) of each side.
+        self.ankle_v = {
+            side: idx_v[[robot.joint_names.index(f"{side}_ankle_{n}") for n in ("pitch", "roll")]]
+            for side in SIDES
+        }
+
+    def torques(self, q: np.ndarray, soles: dict) -> dict[str, np.ndarray]:
+        """``{side: (pitch, roll) torque [N m]}`` at Pinocchio ``q`` for ``soles``:
+        ``{side: (cop (2,) [m, world], force (3,) [N, world, the ground's on the sole])}``."""
+        m, d = self.model, self.data
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        out = {}
+        for side, (cop, force) in soles.items():
+            fid = self.robot.sole_frame_ids[side]
+            jac = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            o = d.oMf[fid].translation
+            f = np.asarray(force, dtype=float)
+            r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
+            wrench = np.concatenate([f, np.cross(r, f)])
+            cols = self.ankle_v[side]
+            out[side] = g[cols] - jac[:, cols].T @ wrench
+        return out
