@@ -310,13 +310,8 @@ class KinematicInertialEstimator:
     def step(self, data: mujoco.MjData) -> np.ndarray:
         """:meth:`update` without the :class:`StateEstimate` (the loop's fast path, the
         compiled filter only): the kernel's output, a new array (:data:`OUT`'s slices)."""
-        self.reading = y = self.sensors.sample(data.sensordata)
-        q0, v0 = self._q0, self._v0
-        q0[7:] = y[self._jp]
-        v0[6:] = y[self._jv]
-        pin.centerOfMass(self._pm, self._pd, q0, v0)
-        kernels.estimate(self._buffer.array, y, self._index, *self._views)
-        out = self._out.copy()
+        self.reading = self.sensors.sample(data.sensordata)
+        out = self._filter(self.reading)
         self._last_q = out[OUT["q"]]
         self.last = None
         return out
@@ -329,18 +324,23 @@ class KinematicInertialEstimator:
         return self._fk_data.oMf[fid].copy()
 
     # ------------------------------------------------------------------ the filter
+    def _filter(self, y: np.ndarray) -> np.ndarray:
+        """The compiled tick on the sensor frame ``y``: the leg kinematics of its encoders
+        (Pinocchio, base at the origin), then the kernel; its output (a new array)."""
+        q0, v0 = self._q0, self._v0
+        q0[7:] = y[self._jp]
+        v0[6:] = y[self._jv]
+        pin.centerOfMass(self._pm, self._pd, q0, v0)
+        kernels.estimate(self._buffer.array, y, self._index, *self._views)
+        return self._out.copy()
+
     def update_from_sensors(self, t: float, y: np.ndarray) -> StateEstimate:
         """One tick on the sensor frame ``y`` (the sensor model's output)."""
         if not self.compiled:
             from biped_dcm.sensing.estimator_reference import reference_update
 
             return reference_update(self, t, y)
-        q0, v0 = self._q0, self._v0
-        q0[7:] = y[self._jp]
-        v0[6:] = y[self._jv]
-        pin.centerOfMass(self._pm, self._pd, q0, v0)
-        kernels.estimate(self._buffer.array, y, self._index, *self._views)
-        o = self._out.copy()
+        o = self._filter(y)
         return StateEstimate(
             t,
             o[OUT["q"]],
