@@ -10,8 +10,7 @@ import pytest
 from scipy.linalg import lapack
 
 from biped_dcm.errors import IKError
-from biped_dcm.robot import ik_kernels as kernels
-from biped_dcm.robot import nb_linalg, nb_spatial
+from biped_dcm.robot import eq39_kernels, nb_linalg, nb_spatial
 from biped_dcm.robot.ik import IKTargets, WholeBodyIK, damped_solve, eq39_step
 from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.model import LEG_JOINTS, SIDES, RobotModel
@@ -169,14 +168,15 @@ def test_kernel_step_equals_eq39_step(robot, ik, stance):
     """eq39_into equals eq39_step (1e-12) at random postures, half of them with a straight or
     nearly straight knee where the damped inverse takes over."""
     rng = np.random.default_rng(25 + SIDES.index(stance))
-    dq, work = np.empty(12), Buffer(kernels.EQ39_WORK).array[0]
+    dq, work = np.empty(12), Buffer(eq39_kernels.EQ39_WORK).array[0]
     damped = 0
     for trial in range(100):
         knee = None if trial % 2 else float(rng.choice((0.0, 1e-6, 1e-3, 0.03, 0.08)))
         k = ik.limb_kinematics(random_posture(robot, rng, knee), stance)
         e = rng.normal(scale=0.02, size=12)
         ref = eq39_step(k, e, ik.damping)
-        kernels.eq39_into(k.J1, k.J2, k.Jc1, k.Jc2, k.com, k.r1, k.r2, e, *ik.damping, dq, work)
+        args = (k.J1, k.J2, k.Jc1, k.Jc2, k.com, k.r1, k.r2, e, *ik.damping, dq, work)
+        eq39_kernels.eq39_into(*args)
         np.testing.assert_allclose(dq, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
         damped += gecon(k.J2) < THRESHOLD
     assert damped >= 10

@@ -15,6 +15,7 @@ import numpy as np
 from numba.core.registry import CPUDispatcher
 
 from biped_dcm.robot import (
+    eq39_kernels,
     estimator_kernels,
     ik_kernels,
     jit,
@@ -82,7 +83,7 @@ def test_every_kernel_is_cached_in_the_keyed_directory():
     directory = str(jit.kernel_cache_dir())
     modules = (
         ik_kernels, qp_kernels, qp_assembly, qp_active_set, qp_kkt, qp_clamp, qp_torques,
-        nb_linalg, nb_spatial, estimator_kernels, truth_kernels,
+        nb_linalg, nb_spatial, estimator_kernels, truth_kernels, eq39_kernels,
     )  # fmt: skip
     found = [d for m in modules for d in _dispatchers(m)]
     assert len(found) > 30

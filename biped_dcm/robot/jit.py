@@ -48,6 +48,7 @@ KERNEL_SOURCES = (
     "layout.py",
     "nb_linalg.py",
     "nb_spatial.py",
+    "eq39_kernels.py",
     "ik_kernels.py",
     "qp_clamp.py",
     "qp_assembly.py",
