@@ -19,6 +19,7 @@ from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
 from biped_dcm.stepping.adapter import StepAdapter, StepProblem
 from biped_dcm.stepping.replan import adapted_plan, shifted_footprints
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
+from biped_dcm.stepping.stage import SteppingStage
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 
 OMEGA = 4.149
@@ -138,15 +139,18 @@ def _recursion(footsteps, times, w, xi_end):
 
 def test_replanned_plan_follows_the_backward_recursion():
     """The re-made plan's DCM at every step start is eq. 12 over its new footprints and
-    step times; the footprints after the adapted one shift and the last stays; the
-    times of the other steps are kept."""
+    step times; the footprints after the adapted one shift (no swing longer than the
+    legs span) and the last stays; the times of the other steps are kept."""
     plan = DcmPlan(SECTION4, 1.0, OMEGA)
     new = adapted_plan(plan, 1, np.array([0.75, 0.05]), 1.62, ON)
     assert new.step_times.tolist() == pytest.approx([1.0, 0.62, 1.0, 1.0, 1.0])
     np.testing.assert_allclose(new.footsteps[:2], SECTION4[:2])
     np.testing.assert_allclose(new.footsteps[2], [0.75, 0.05])
     np.testing.assert_allclose(new.footsteps[-1], SECTION4[-1])
-    np.testing.assert_allclose(new.footsteps[3], SECTION4[3] + 0.5 * np.array([0.15, 0.05]))
+    # Half the shift, (0.975, 0.325), would make the swing from footprint 1 longer than
+    # the legs span: it stops there.
+    dy = 0.325 - SECTION4[1][1]
+    np.testing.assert_allclose(new.footsteps[3], [SECTION4[1][0] + math.sqrt(0.36 - dy**2), 0.325])
     xi = _recursion(new.footsteps, new.step_times, OMEGA, new.footsteps[-1])
     np.testing.assert_allclose(new.dcm_at_step_start, xi, atol=1e-12)
     assert new.step_start(2) == pytest.approx(1.62)
@@ -166,6 +170,7 @@ def test_shifted_footprints_stay_inside_the_step_limits():
             step = fp[j] - fp[j - 1]
             assert -ON.step_length_backward - 1e-12 <= step[0] <= ON.step_length_forward + 1e-12
             assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
+            assert np.hypot(*(fp[j] - fp[j - 2])) <= LEG_SPAN + 1e-12  # the swing onto j
 
 
 def test_leg_span_is_the_plan_bound():
@@ -276,3 +281,34 @@ def test_the_recording_draws_adapted_footprints_region_and_swing():
     swing = rec.rows["world/stepping/swing"]
     k_td = int(round(log.plan.step_end(1) / sc.sim.dt)) // 10 * 10 - 10
     assert np.linalg.norm(swing[k_td, :2] - log.plan.footsteps[2]) < 0.05
+
+
+def test_a_retimed_touchdown_leaves_the_swing_its_landing_time():
+    """Decisions taken while the swing sole still rises (before mid-swing) never bring
+    the touch-down nearer than ``landing_time``, later ones than landing_time scaled by
+    sqrt(height / apex) (the height that of the stage's swing path), unless the plan
+    already had it nearer (then it stays no nearer than it was); steps are only
+    shortened, the swing's minimum never broken."""
+    plan = DcmPlan(SECTION4, 1.0, OMEGA, double_support=0.2)
+    stage = SteppingStage(ON, plan, 0.001, (0.22, 0.12), 0.01, 0.3, 0.05)
+    decided = 0
+    for tick in range(1200, 1880):
+        t = tick * 0.001
+        if stage.plan.step_index(t) != 1:
+            break
+        start = len(stage.decisions)
+        swing = stage.swing
+        height = None if swing is None else swing.sample(t).position[2]
+        before = stage.plan.step_end(1)
+        stage.update(tick, t, stage.plan.dcm(t) + np.array([0.12, -0.02]))
+        if len(stage.decisions) == start:
+            continue
+        decided += 1
+        _, k, _, t_td = stage.decisions[-1]
+        assert k == 1
+        mid = stage.swing.t_start + 0.5 * stage.swing.duration
+        bound = ON.landing_time if t < mid else ON.landing_time * math.sqrt(height / 0.05)
+        assert t_td - t >= min(bound, before - t) - 0.0005  # half a tick: rounding
+        assert t_td <= stage.nominal.step_end(1) + 1e-9
+        assert t_td - stage.swing.t_start >= ON.swing_time_min - 0.0005
+    assert decided > 5

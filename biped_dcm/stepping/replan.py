@@ -12,10 +12,12 @@ and initial COM.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from biped_dcm.planner import DcmPlan
-from biped_dcm.stepping.settings import SteppingSpec
+from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 
 
 def lateral_side(footsteps: np.ndarray, k: int) -> float:
@@ -43,6 +45,10 @@ def shifted_footprints(
         )
         gap = min(max(side * (fp[j, 1] - prev[1]), spec.width_min), spec.width_max)
         fp[j, 1] = prev[1] + side * gap
+        # The swing onto footprint j starts at footprint j - 2: no longer than the legs span.
+        before = fp[j - 2]
+        reach = math.sqrt(max(LEG_SPAN**2 - (fp[j, 1] - before[1]) ** 2, 0.0))
+        fp[j, 0] = min(max(fp[j, 0], before[0] - reach), before[0] + reach)
     return fp
 
 
