@@ -17,7 +17,7 @@ from biped_dcm.recording.null import NullRecorder
 from biped_dcm.results import evaluate, summarize
 from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
 from biped_dcm.stepping.adapter import StepAdapter, StepProblem
-from biped_dcm.stepping.replan import adapted_plan, shifted_footprints
+from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side, shifted_footprints
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 from biped_dcm.stepping.stage import SteppingStage
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
@@ -312,3 +312,51 @@ def test_a_retimed_touchdown_leaves_the_swing_its_landing_time():
         assert t_td <= stage.nominal.step_end(1) + 1e-9
         assert t_td - stage.swing.t_start >= ON.swing_time_min - 0.0005
     assert decided > 5
+
+
+def _rotation(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def test_the_adapter_follows_the_walking_direction():
+    """The same problem turned by an angle (every point, and the heading from +x) gives
+    the same decision turned by it: the step box and the speed bound are in the walking
+    frame, not the world's."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(11)
+    compared = 0
+    for _ in range(300):
+        p = _problem(rng)
+        R = _rotation(rng.uniform(-math.pi, math.pi))
+        turned = dataclasses.replace(
+            p,
+            **{f: R @ getattr(p, f) for f in ("stance", "dcm", "cop", "swing")},
+            footprint_nominal=R @ p.footprint_nominal,
+            offset_nominal=R @ p.offset_nominal,
+            heading=R @ np.array([1.0, 0.0]),
+        )
+        try:
+            d = adapter.solve(p)
+        except ValueError:
+            continue
+        e = adapter.solve(turned)
+        np.testing.assert_allclose(e.footprint, R @ d.footprint, atol=1e-7)
+        assert e.time_left == pytest.approx(d.time_left, abs=1e-7)
+        compared += 1
+    assert compared >= 250
+
+
+def test_shifted_footprints_follow_the_walking_direction():
+    """A plan walking in another direction: its heading is that direction, the swing
+    side is the same, and a shift turned with it gives the turned footprints."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        R = _rotation(rng.uniform(-math.pi, math.pi))
+        turned = SECTION4 @ R.T
+        for k in range(len(SECTION4) - 1):
+            np.testing.assert_allclose(heading(turned, k), R @ [1.0, 0.0], atol=1e-12)
+            assert lateral_side(turned, k) == lateral_side(SECTION4, k)
+        u = SECTION4[1] + [rng.uniform(-0.25, 0.5), -rng.uniform(0.15, 0.38)]
+        expected = shifted_footprints(SECTION4, 1, u, ON) @ R.T
+        np.testing.assert_allclose(shifted_footprints(turned, 1, R @ u, ON), expected, atol=1e-9)

@@ -13,10 +13,12 @@ The adapter minimises
 
     J = w_u |u - u_nom|^2 + w_t (tau - tau_nom)^2 + w_b |b - b_nom|^2
 
-subject to (1) and to the leg's limits: u in the step box (length forward / backward,
-width min / max to the swing side of the stance foot), tau in [e^(w T_lo), e^(w T_hi)]
+subject to (1) and to the leg's limits: u in the step box (length forward / backward
+along the walking direction, width min / max across it to the swing side of the stance
+foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
-swing sole's speed: |u_i - s_i| <= v_max T_left per axis, s the sole's position now.
+swing sole's speed: |u_i - s_i| <= v_max T_left per axis (of the walking frame), s the
+sole's position now.
 With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord,
 which lies below it, so the linear bound it imposes is never looser than the true one.
 To keep the chord close, the range of T_left is cut into :data:`TIME_PIECES` equal
@@ -37,11 +39,12 @@ one push (scripts/bench.py); outside pushes only the ankle check of
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import quadprog
 
+from biped_dcm.stepping.replan import WORLD_FORWARD
 from biped_dcm.stepping.settings import SteppingSpec
 
 #: The time left is split into this many equal intervals, one QP on each (the speed
@@ -63,6 +66,8 @@ class StepProblem:
         offset_nominal: b_nom ``(2,)``, the plan's DCM at touch-down minus u_nom.
         time_nominal: T_left the plan gives [s] (tau_nom = e^(w T_left)).
         time_min: shortest T_left allowed [s]; time_max: longest [s].
+        heading: the walking direction ``(2,)``, unit: the step box's length is along
+            it, its width across (+x by default).
     """
 
     stance: np.ndarray
@@ -75,6 +80,7 @@ class StepProblem:
     time_nominal: float
     time_min: float
     time_max: float
+    heading: np.ndarray = field(default_factory=lambda: WORLD_FORWARD.copy())
 
 
 @dataclass(frozen=True)
@@ -106,15 +112,26 @@ class StepAdapter:
         self.spec = spec
         self.omega = float(omega)
 
-    def box(self, stance: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray]:
-        """The step box ``(low (2,), high (2,))`` [m] around the stance footprint."""
+    @staticmethod
+    def frame(heading: np.ndarray) -> np.ndarray:
+        """``(2, 2)``: rows the walking direction and the direction to its left."""
+        h = np.asarray(heading, dtype=float)
+        return np.array([h, [-h[1], h[0]]])
+
+    def box(
+        self, stance: np.ndarray, side: float, heading: np.ndarray = WORLD_FORWARD
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The step box ``(low (2,), high (2,))`` [m] around the stance footprint, in the
+        walking frame (:meth:`frame`: along ``heading``, to its left); the world frame
+        for the default +x."""
         s = self.spec
+        st = self.frame(heading) @ np.asarray(stance, dtype=float)
         if side > 0.0:
-            y = (stance[1] + s.width_min, stance[1] + s.width_max)
+            y = (st[1] + s.width_min, st[1] + s.width_max)
         else:
-            y = (stance[1] - s.width_max, stance[1] - s.width_min)
-        low = np.array([stance[0] - s.step_length_backward, y[0]])
-        high = np.array([stance[0] + s.step_length_forward, y[1]])
+            y = (st[1] - s.width_max, st[1] - s.width_min)
+        low = np.array([st[0] - s.step_length_backward, y[0]])
+        high = np.array([st[0] + s.step_length_forward, y[1]])
         return low, high
 
     def tau_bounds(self, time_min: float, time_max: float) -> tuple[float, float]:
@@ -123,27 +140,29 @@ class StepAdapter:
         lo = min(time_min, time_max)
         return math.exp(w * lo), math.exp(w * time_max)
 
-    def _constraints(self, low, high, swing, t_a: float, t_b: float):
-        """``(C, rhs)`` of C' x >= rhs: the step box, tau in [e^(w t_a), e^(w t_b)], and the
-        swing speed bound through the chord of T_left(tau) over that interval."""
+    def _constraints(self, low, high, rot, swing, t_a: float, t_b: float):
+        """``(C, rhs)`` of C' x >= rhs: the step box (in the walking frame ``rot``), tau in
+        [e^(w t_a), e^(w t_b)], and the swing speed bound through the chord of T_left(tau)
+        over that interval."""
         w, v = self.omega, self.spec.swing_speed_max
         tau_a, tau_b = math.exp(w * t_a), math.exp(w * t_b)
+        (hx, hy), (lx, ly) = rot.tolist()
         rows = [
-            ([1.0, 0.0, 0.0], low[0]),
-            ([-1.0, 0.0, 0.0], -high[0]),
-            ([0.0, 1.0, 0.0], low[1]),
-            ([0.0, -1.0, 0.0], -high[1]),
+            ([hx, hy, 0.0], low[0]),
+            ([-hx, -hy, 0.0], -high[0]),
+            ([lx, ly, 0.0], low[1]),
+            ([-lx, -ly, 0.0], -high[1]),
             ([0.0, 0.0, 1.0], tau_a),
             ([0.0, 0.0, -1.0], -tau_b),
         ]
         k = (t_b - t_a) / (tau_b - tau_a) if tau_b > tau_a else 0.0  # chord slope [s]
         reach = v * (t_a - k * tau_a)
-        sw = np.asarray(swing, dtype=float)
-        # |u_i - s_i| <= v (t_a + k (tau - tau_a)), per axis.
-        rows.append(([-1.0, 0.0, v * k], -sw[0] - reach))
-        rows.append(([1.0, 0.0, v * k], sw[0] - reach))
-        rows.append(([0.0, -1.0, v * k], -sw[1] - reach))
-        rows.append(([0.0, 1.0, v * k], sw[1] - reach))
+        sw = rot @ np.asarray(swing, dtype=float)
+        # |u_i - s_i| <= v (t_a + k (tau - tau_a)), per axis of the walking frame.
+        rows.append(([-hx, -hy, v * k], -sw[0] - reach))
+        rows.append(([hx, hy, v * k], sw[0] - reach))
+        rows.append(([-lx, -ly, v * k], -sw[1] - reach))
+        rows.append(([lx, ly, v * k], sw[1] - reach))
         C = np.array([r[0] for r in rows]).T
         return C, np.array([r[1] for r in rows])
 
@@ -170,13 +189,14 @@ class StepAdapter:
             ]
         )
         a = np.array([wu * un[0] + wb * r[0], wu * un[1] + wb * r[1], wt * tn - wb * float(e @ r)])
-        low, high = self.box(p.stance, p.side)
+        low, high = self.box(p.stance, p.side, p.heading)
+        rot = self.frame(p.heading)
         t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
         best, best_cost = None, math.inf
         for i in range(TIME_PIECES):
             a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
             b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
-            C, rhs = self._constraints(low, high, p.swing, a_t, b_t)
+            C, rhs = self._constraints(low, high, rot, p.swing, a_t, b_t)
             try:
                 x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
             except ValueError:

@@ -19,36 +19,68 @@ import numpy as np
 from biped_dcm.planner import DcmPlan
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 
+#: The walking direction when the footprints give none (stepping in place) [world].
+WORLD_FORWARD = np.array([1.0, 0.0])
+
+
+def heading(footsteps: np.ndarray, k: int) -> np.ndarray:
+    """The walking direction ``(2,)`` (unit, world frame) of step k: that of the swing
+    onto footprint k+1, from footprint k-1 (for k = 0: the stride from footprint 0 to
+    footprint 2), or +x when the footprints do not move."""
+    fp = np.asarray(footsteps, dtype=float)
+    if k >= 1:
+        stride = fp[k + 1] - fp[k - 1]
+    elif fp.shape[0] > 2:
+        stride = fp[2] - fp[0]
+    else:
+        stride = fp[1] - fp[0]
+    length = math.hypot(stride[0], stride[1])
+    return stride / length if length > 1e-9 else WORLD_FORWARD
+
 
 def lateral_side(footsteps: np.ndarray, k: int) -> float:
-    """+1 when footprint k+1 lies to the left of footprint k (+y), else -1."""
-    return 1.0 if footsteps[k + 1][1] > footsteps[k][1] else -1.0
+    """+1 when footprint k+1 lies to the left of footprint k (of the walking direction
+    of step k), else -1."""
+    h = heading(footsteps, k)
+    d = np.asarray(footsteps[k + 1], dtype=float) - np.asarray(footsteps[k], dtype=float)
+    return 1.0 if h[0] * d[1] - h[1] * d[0] > 0.0 else -1.0
 
 
 def shifted_footprints(
-    footsteps: np.ndarray, k: int, footprint: np.ndarray, spec: SteppingSpec
+    footsteps: np.ndarray,
+    k: int,
+    footprint: np.ndarray,
+    spec: SteppingSpec,
+    nominal: np.ndarray | None = None,
 ) -> np.ndarray:
     """The footprints ``(n, 2)`` [m] with footprint k+1 at ``footprint`` and the later ones
-    shifted (module docstring); the ones up to k unchanged."""
+    shifted (module docstring); the ones up to k unchanged. The step limits are in each
+    step's walking frame, from the ``nominal`` footprints (the scenario's plan; by
+    default ``footsteps``)."""
     fp = np.array(footsteps, dtype=float)
     n = fp.shape[0]
-    sides = [lateral_side(fp, j) for j in range(n - 1)]
+    ref = fp if nominal is None else np.asarray(nominal, dtype=float)
+    sides = [lateral_side(ref, j) for j in range(n - 1)]
+    # Each step's walking frame: rows heading and left of it.
+    frames = [np.array([h, [-h[1], h[0]]]) for h in (heading(ref, j) for j in range(n - 1))]
     delta = np.asarray(footprint, dtype=float) - fp[k + 1]
     fp[k + 1] = footprint
     last = n - 1
     for j in range(k + 2, n):
         share = (last - j) / (last - (k + 1))
-        fp[j] = fp[j] + share * delta
-        prev, side = fp[j - 1], sides[j - 1]
-        fp[j, 0] = min(
-            max(fp[j, 0], prev[0] - spec.step_length_backward), prev[0] + spec.step_length_forward
+        rot = frames[j - 1]
+        # In step j-1's walking frame (x ahead, y to the left; exact for +x).
+        here, prev, before = rot @ (fp[j] + share * delta), rot @ fp[j - 1], rot @ fp[j - 2]
+        side = sides[j - 1]
+        here[0] = min(
+            max(here[0], prev[0] - spec.step_length_backward), prev[0] + spec.step_length_forward
         )
-        gap = min(max(side * (fp[j, 1] - prev[1]), spec.width_min), spec.width_max)
-        fp[j, 1] = prev[1] + side * gap
+        gap = min(max(side * (here[1] - prev[1]), spec.width_min), spec.width_max)
+        here[1] = prev[1] + side * gap
         # The swing onto footprint j starts at footprint j - 2: no longer than the legs span.
-        before = fp[j - 2]
-        reach = math.sqrt(max(LEG_SPAN**2 - (fp[j, 1] - before[1]) ** 2, 0.0))
-        fp[j, 0] = min(max(fp[j, 0], before[0] - reach), before[0] + reach)
+        reach = math.sqrt(max(LEG_SPAN**2 - (here[1] - before[1]) ** 2, 0.0))
+        here[0] = min(max(here[0], before[0] - reach), before[0] + reach)
+        fp[j] = rot.T @ here
     return fp
 
 
@@ -58,10 +90,13 @@ def adapted_plan(
     footprint: np.ndarray,
     t_touchdown: float,
     spec: SteppingSpec,
+    nominal: np.ndarray | None = None,
 ) -> DcmPlan:
     """``plan`` with step k ending at ``t_touchdown`` [s] and footprint k+1 at
-    ``footprint`` ``(2,)`` [m] (k + 1 < n), the rest as the module docstring says."""
-    fp = shifted_footprints(plan.footsteps, k, footprint, spec)
+    ``footprint`` ``(2,)`` [m] (k + 1 < n), the rest as the module docstring says
+    (``nominal``: the footprints giving the walking directions, see
+    :func:`shifted_footprints`)."""
+    fp = shifted_footprints(plan.footsteps, k, footprint, spec, nominal)
     times = np.array(plan.step_times, dtype=float)
     times[k] = t_touchdown - plan.step_start(k)
     dcm_end = plan.dcm_end + (fp[-1] - plan.footsteps[-1])

@@ -28,7 +28,7 @@ import numpy as np
 from biped_dcm.gait import gait_schedule
 from biped_dcm.planner import DcmPlan
 from biped_dcm.stepping.adapter import StepAdapter, StepDecision, StepProblem
-from biped_dcm.stepping.replan import adapted_plan, lateral_side
+from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side
 from biped_dcm.stepping.settings import SteppingSpec
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 
@@ -143,7 +143,7 @@ class SteppingStage:
         u_nom, b_nom, t_td_nom, liftoff = self._nominal
         problem = StepProblem(
             stance=stance,
-            side=lateral_side(plan.footsteps, k),
+            side=lateral_side(self.nominal.footsteps, k),
             dcm=dcm,
             cop=stance + np.clip(d, -self.ankle, self.ankle),
             swing=self.swing.sample(t).position[:2],
@@ -154,6 +154,7 @@ class SteppingStage:
                 liftoff + spec.swing_time_min - t, spec.freeze, min(self._landing(t), left)
             ),
             time_max=t_td_nom - t,
+            heading=heading(self.nominal.footsteps, k),
         )
         self.solves += 1
         try:
@@ -171,7 +172,7 @@ class SteppingStage:
         moved = float(np.hypot(*(u - plan.footsteps[k + 1])))
         if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt:
             return None
-        new = adapted_plan(plan, k, u, t_new, spec)
+        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps)
         self.swing = RetargetedSwing(self.swing, t, np.array([u[0], u[1], 0.0]), t_new)
         self.plan = new
         self.decisions.append((t, k, u.copy(), t_new))
@@ -221,9 +222,11 @@ class SteppingStage:
             rows["swing"][tick] = self.swing.sample(tick * self.dt).position
         if self.last is not None:
             problem, decision = self.last
-            low, high = self.adapter.box(problem.stance, problem.side)
-            corners = [(low[0], low[1]), (high[0], low[1]), (high[0], high[1]), (low[0], high[1])]
-            rows["region"][tick] = np.array([[x, y, 0.004] for x, y in corners]).ravel()
+            low, high = self.adapter.box(problem.stance, problem.side, problem.heading)
+            corners = np.array(
+                [(low[0], low[1]), (high[0], low[1]), (high[0], high[1]), (low[0], high[1])]
+            ) @ self.adapter.frame(problem.heading)  # walking frame -> world
+            rows["region"][tick] = np.column_stack([corners, np.full(4, 0.004)]).ravel()
             # The capture line: where the footprint would put the DCM offset at its nominal
             # value, c + tau (xi - c) - b_nom, over the allowed times.
             taus = self.adapter.tau_bounds(problem.time_min, problem.time_max)
