@@ -19,7 +19,6 @@ from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
 from biped_dcm.stepping.adapter import StepAdapter, StepProblem
 from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side, shifted_footprints
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
-from biped_dcm.stepping.stage import SteppingStage
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 
 OMEGA = 4.149
@@ -281,37 +280,6 @@ def test_the_recording_draws_adapted_footprints_region_and_swing():
     swing = rec.rows["world/stepping/swing"]
     k_td = int(round(log.plan.step_end(1) / sc.sim.dt)) // 10 * 10 - 10
     assert np.linalg.norm(swing[k_td, :2] - log.plan.footsteps[2]) < 0.05
-
-
-def test_a_retimed_touchdown_leaves_the_swing_its_landing_time():
-    """Decisions taken while the swing sole still rises (before mid-swing) never bring
-    the touch-down nearer than ``landing_time``, later ones than landing_time scaled by
-    sqrt(height / apex) (the height that of the stage's swing path), unless the plan
-    already had it nearer (then it stays no nearer than it was); steps are only
-    shortened, the swing's minimum never broken."""
-    plan = DcmPlan(SECTION4, 1.0, OMEGA, double_support=0.2)
-    stage = SteppingStage(ON, plan, 0.001, (0.22, 0.12), 0.01, 0.3, 0.05)
-    decided = 0
-    for tick in range(1200, 1880):
-        t = tick * 0.001
-        if stage.plan.step_index(t) != 1:
-            break
-        start = len(stage.decisions)
-        swing = stage.swing
-        height = None if swing is None else swing.sample(t).position[2]
-        before = stage.plan.step_end(1)
-        stage.update(tick, t, stage.plan.dcm(t) + np.array([0.12, -0.02]))
-        if len(stage.decisions) == start:
-            continue
-        decided += 1
-        _, k, _, t_td = stage.decisions[-1]
-        assert k == 1
-        mid = stage.swing.t_start + 0.5 * stage.swing.duration
-        bound = ON.landing_time if t < mid else ON.landing_time * math.sqrt(height / 0.05)
-        assert t_td - t >= min(bound, before - t) - 0.0005  # half a tick: rounding
-        assert t_td <= stage.nominal.step_end(1) + 1e-9
-        assert t_td - stage.swing.t_start >= ON.swing_time_min - 0.0005
-    assert decided > 5
 
 
 def _rotation(angle: float) -> np.ndarray:

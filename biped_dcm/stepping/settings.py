@@ -36,9 +36,6 @@ class SteppingSpec:
             of its swing, per axis [m/s].
         freeze: no change in the last ``freeze`` of a swing [s] (the sole comes down
             vertically in the last 15 % of a swing: 0.12 s of the nominal 0.8 s).
-        landing_time: a re-timed touch-down is never brought nearer than this to now
-            [s]: the swing sole needs it to come down to the ground flat and on time (a
-            sole still in the air at the touch-down is taken as landed where it is).
         period: the adapter runs every ``period`` [s] (a whole number of ticks).
         ankle_share: fraction of the sole's half-size (less the ZMP margin) the adapter
             leaves to the ankle: while the end-of-step ZMP offset that brings the DCM
@@ -56,7 +53,6 @@ class SteppingSpec:
     swing_time_min: float = 0.2
     swing_speed_max: float = 1.5
     freeze: float = 0.12
-    landing_time: float = 0.25
     period: float = 0.01
     ankle_share: float = 0.6
     weight_step: float = 1.0
@@ -77,7 +73,6 @@ _BOUNDS = {
     "swing_time_min": (0.0, 10.0, True, "s"),
     "swing_speed_max": (0.01, 100.0, False, "m/s"),
     "freeze": (0.0, 10.0, False, "s"),
-    "landing_time": (0.0, 10.0, False, "s"),
     "period": (0.0, 1.0, True, "s"),
     "ankle_share": (0.0, 1.0, False, ""),
     "weight_step": (1e-6, 1e6, False, "1/m^2"),

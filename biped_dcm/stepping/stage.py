@@ -150,9 +150,7 @@ class SteppingStage:
             footprint_nominal=u_nom,
             offset_nominal=b_nom,
             time_nominal=t_td_nom - t,
-            time_min=max(
-                liftoff + spec.swing_time_min - t, spec.freeze, min(self._landing(t), left)
-            ),
+            time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
             time_max=t_td_nom - t,
             heading=heading(self.nominal.footsteps, k),
         )
@@ -177,16 +175,6 @@ class SteppingStage:
         self.plan = new
         self.decisions.append((t, k, u.copy(), t_new))
         return new
-
-    def _landing(self, t: float) -> float:
-        """The shortest time left [s] in which the swing sole comes down from where it is
-        now: ``landing_time`` from the apex (or while it still rises), less from lower,
-        as sqrt(height / apex) (the time a bounded vertical acceleration needs)."""
-        sw = self.swing
-        z = sw.sample(t).position[2]
-        if t < sw.t_start + 0.5 * sw.duration or self.clearance <= 0.0:
-            return self.spec.landing_time
-        return self.spec.landing_time * math.sqrt(min(max(z / self.clearance, 0.0), 1.0))
 
     def describe_last(self) -> str:
         """One line for the recording's events: the last re-plan."""
