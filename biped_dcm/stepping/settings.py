@@ -51,7 +51,7 @@ class SteppingSpec:
     width_min: float = 0.15
     width_max: float = 0.38
     swing_time_min: float = 0.2
-    swing_speed_max: float = 1.5
+    swing_speed_max: float = 1.2
     freeze: float = 0.12
     period: float = 0.01
     ankle_share: float = 0.6
