@@ -17,7 +17,7 @@ from biped_dcm.recording.null import NullRecorder
 from biped_dcm.results import evaluate, summarize
 from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
 from biped_dcm.stepping.adapter import StepAdapter, StepProblem
-from biped_dcm.stepping.replan import adapted_plan, shifted_footprints
+from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side, shifted_footprints
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 
@@ -138,15 +138,18 @@ def _recursion(footsteps, times, w, xi_end):
 
 def test_replanned_plan_follows_the_backward_recursion():
     """The re-made plan's DCM at every step start is eq. 12 over its new footprints and
-    step times; the footprints after the adapted one shift and the last stays; the
-    times of the other steps are kept."""
+    step times; the footprints after the adapted one shift (no swing longer than the
+    legs span) and the last stays; the times of the other steps are kept."""
     plan = DcmPlan(SECTION4, 1.0, OMEGA)
     new = adapted_plan(plan, 1, np.array([0.75, 0.05]), 1.62, ON)
     assert new.step_times.tolist() == pytest.approx([1.0, 0.62, 1.0, 1.0, 1.0])
     np.testing.assert_allclose(new.footsteps[:2], SECTION4[:2])
     np.testing.assert_allclose(new.footsteps[2], [0.75, 0.05])
     np.testing.assert_allclose(new.footsteps[-1], SECTION4[-1])
-    np.testing.assert_allclose(new.footsteps[3], SECTION4[3] + 0.5 * np.array([0.15, 0.05]))
+    # Half the shift, (0.975, 0.325), would make the swing from footprint 1 longer than
+    # the legs span: it stops there.
+    dy = 0.325 - SECTION4[1][1]
+    np.testing.assert_allclose(new.footsteps[3], [SECTION4[1][0] + math.sqrt(0.36 - dy**2), 0.325])
     xi = _recursion(new.footsteps, new.step_times, OMEGA, new.footsteps[-1])
     np.testing.assert_allclose(new.dcm_at_step_start, xi, atol=1e-12)
     assert new.step_start(2) == pytest.approx(1.62)
@@ -166,6 +169,7 @@ def test_shifted_footprints_stay_inside_the_step_limits():
             step = fp[j] - fp[j - 1]
             assert -ON.step_length_backward - 1e-12 <= step[0] <= ON.step_length_forward + 1e-12
             assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
+            assert np.hypot(*(fp[j] - fp[j - 2])) <= LEG_SPAN + 1e-12  # the swing onto j
 
 
 def test_leg_span_is_the_plan_bound():
@@ -276,3 +280,51 @@ def test_the_recording_draws_adapted_footprints_region_and_swing():
     swing = rec.rows["world/stepping/swing"]
     k_td = int(round(log.plan.step_end(1) / sc.sim.dt)) // 10 * 10 - 10
     assert np.linalg.norm(swing[k_td, :2] - log.plan.footsteps[2]) < 0.05
+
+
+def _rotation(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def test_the_adapter_follows_the_walking_direction():
+    """The same problem turned by an angle (every point, and the heading from +x) gives
+    the same decision turned by it: the step box and the speed bound are in the walking
+    frame, not the world's."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(11)
+    compared = 0
+    for _ in range(300):
+        p = _problem(rng)
+        R = _rotation(rng.uniform(-math.pi, math.pi))
+        turned = dataclasses.replace(
+            p,
+            **{f: R @ getattr(p, f) for f in ("stance", "dcm", "cop", "swing")},
+            footprint_nominal=R @ p.footprint_nominal,
+            offset_nominal=R @ p.offset_nominal,
+            heading=R @ np.array([1.0, 0.0]),
+        )
+        try:
+            d = adapter.solve(p)
+        except ValueError:
+            continue
+        e = adapter.solve(turned)
+        np.testing.assert_allclose(e.footprint, R @ d.footprint, atol=1e-7)
+        assert e.time_left == pytest.approx(d.time_left, abs=1e-7)
+        compared += 1
+    assert compared >= 250
+
+
+def test_shifted_footprints_follow_the_walking_direction():
+    """A plan walking in another direction: its heading is that direction, the swing
+    side is the same, and a shift turned with it gives the turned footprints."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        R = _rotation(rng.uniform(-math.pi, math.pi))
+        turned = SECTION4 @ R.T
+        for k in range(len(SECTION4) - 1):
+            np.testing.assert_allclose(heading(turned, k), R @ [1.0, 0.0], atol=1e-12)
+            assert lateral_side(turned, k) == lateral_side(SECTION4, k)
+        u = SECTION4[1] + [rng.uniform(-0.25, 0.5), -rng.uniform(0.15, 0.38)]
+        expected = shifted_footprints(SECTION4, 1, u, ON) @ R.T
+        np.testing.assert_allclose(shifted_footprints(turned, 1, R @ u, ON), expected, atol=1e-9)
