@@ -19,6 +19,7 @@ at its own body and point.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,11 @@ class PushSchedule:
         self.first = [nearest_tick(p.start, dt) for p in self.pushes]
         self.count = [max(1, nearest_tick(p.duration, dt)) for p in self.pushes]
         self._cache: dict[tuple[int, ...], TickPush] = {(): _NO_PUSH}
+        # The ticks where the set of acting pushes may change, and the last answer with
+        # the range of ticks it holds for (the loop asks tick after tick).
+        self._edges = sorted({t for a, c in zip(self.first, self.count, strict=True)
+                              for t in (a, a + c)})  # fmt: skip
+        self._held = (0, 0, _NO_PUSH)  # [lo, hi) and its TickPush
 
     def window(self, i: int) -> tuple[int, int]:
         """Ticks ``[first, stop)`` push ``i`` acts on."""
@@ -71,6 +77,17 @@ class PushSchedule:
 
     def at(self, tick: int) -> TickPush:
         """The pushes acting on ``tick``."""
+        lo, hi, held = self._held
+        if lo <= tick < hi:
+            return held
+        k = bisect_right(self._edges, tick)
+        lo = self._edges[k - 1] if k > 0 else -(2**62)
+        hi = self._edges[k] if k < len(self._edges) else 2**62
+        found = self._acting(tick)
+        self._held = (lo, hi, found)
+        return found
+
+    def _acting(self, tick: int) -> TickPush:
         windows = zip(self.first, self.count, strict=True)
         key = tuple(i for i, (a, c) in enumerate(windows) if a <= tick < a + c)
         found = self._cache.get(key)

@@ -129,3 +129,26 @@ def test_the_lip_backend_applies_exactly_what_it_is_handed():
     pushed.advance(zmp, TickPush(np.array([0.0, 30.0]), (PushSpec(0.0, DT, (0.0, 30.0)),)))
     dv = (pushed.com_vel - quiet.com_vel) * sc.model.mass
     np.testing.assert_allclose(dv, [0.0, 30.0 * DT], rtol=1e-3)
+
+
+def test_at_answers_every_tick_by_the_windows_in_any_order():
+    """PushSchedule.at, which keeps its last answer for the ticks it holds for, gives on
+    every tick (asked in order, backwards and at random) exactly the pushes whose windows
+    [first, first + count) hold that tick, overlapping or not."""
+    rng = np.random.default_rng(3)
+    specs = tuple(
+        PushSpec(start=float(s), duration=float(d), force=(float(f), 1.0))
+        for s, d, f in zip(rng.uniform(0.0, 0.5, 6), rng.uniform(0.001, 0.1, 6),
+                           rng.uniform(-30, 30, 6), strict=True)
+    )  # fmt: skip
+    schedule = PushSchedule(specs, 0.001)
+    ticks = np.arange(0, 700)
+    for order in (ticks, ticks[::-1], rng.permutation(ticks)):
+        for tick in order.tolist():
+            acting = tuple(
+                p for i, p in enumerate(specs)
+                if schedule.first[i] <= tick < schedule.first[i] + schedule.count[i]
+            )  # fmt: skip
+            got = schedule.at(tick)
+            assert got.active == acting
+            assert np.array_equal(got.force, sum((np.array(p.force) for p in acting), np.zeros(2)))
