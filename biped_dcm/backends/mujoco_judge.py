@@ -194,19 +194,22 @@ class FallCriteria:
         self.model = model
         self.pelvis = model.body("pelvis").id
         self._low_bodies = [model.body(f"{s}_{b}").id for s in SIDES for b in ("shank", "thigh")]
+        self._cos_max_tilt = math.cos(TRUNK_MAX_TILT) + 1e-12  # a little above: acos decides
 
     def check(self, d: mujoco.MjData) -> tuple[str, str] | None:
         """``(cause, reason)`` of a fall now (cause ``pelvis_low``, ``trunk_tilt`` or
         ``body_on_floor``), or ``None``."""
-        heights = d.xpos[:, 2].tolist()
-        z = heights[self.pelvis]
+        xpos = d.xpos
+        z = float(xpos[self.pelvis, 2])
         if z < PELVIS_MIN_HEIGHT:
             return "pelvis_low", f"pelvis at {z:.3f} m, below {PELVIS_MIN_HEIGHT} m"
-        tilt = math.acos(max(-1.0, min(1.0, float(d.xmat[self.pelvis, 8]))))
-        if tilt > TRUNK_MAX_TILT:
-            return "trunk_tilt", f"trunk tilted {tilt:.2f} rad (more than {TRUNK_MAX_TILT} rad)"
+        # The pelvis z axis's world z is cos(tilt): tilted past the bound when below cos.
+        if float(d.xmat[self.pelvis, 8]) < self._cos_max_tilt:
+            tilt = math.acos(max(-1.0, min(1.0, float(d.xmat[self.pelvis, 8]))))
+            if tilt > TRUNK_MAX_TILT:
+                return "trunk_tilt", f"trunk tilted {tilt:.2f} rad (more than {TRUNK_MAX_TILT} rad)"
         for b in self._low_bodies:
-            if heights[b] < LOW_BODY_HEIGHT:
+            if xpos[b, 2] < LOW_BODY_HEIGHT:
                 return "body_on_floor", f"{self.model.body(b).name} on the floor"
         return None
 
