@@ -221,7 +221,6 @@ def run_scenario(
     push_active = [False] * len(scenario.pushes)
     t_end, n_steps = plan.t_end, plan.n_steps
     reference = plan.reference
-    record_rows = table[:, COLUMNS["dcm_measured"].start :]
     saturated = log.saturated
     backend_record = backend.record
     clamp_fast = ZmpClamp(margin)
@@ -255,11 +254,10 @@ def run_scenario(
             force = push.force
             c2 = clock()
 
-            table[tick, 0:6] = ref
             true = backend.truth()
-            np.concatenate(
-                (m.dcm, m.com, m.cop, wanted, zmp, force, true.dcm, true.com),
-                out=record_rows[tick],
+            np.concatenate(  # the row in COLUMNS order: planned, measured, commands, truth
+                (ref, m.dcm, m.com, m.cop, wanted, zmp, force, true.dcm, true.com),
+                out=table[tick],
             )
             saturated[tick] = sat
             log.ticks = tick + 1
