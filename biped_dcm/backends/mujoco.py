@@ -229,12 +229,14 @@ class MujocoBackend:
         self.phase.update(self.t, est, self.estimator)
         self.estimate = est
         d = self.data  # the truth, to judge the estimate (and the landings) only
-        for t, side, index, _, planned in self.phase.touchdowns[landed:]:
-            true = d.site_xpos[self.sole_site[side]].copy()
-            self._true_touchdowns.append((t, side, index, true, planned))
+        if len(self.phase.touchdowns) > landed:
+            for t, side, index, _, planned in self.phase.touchdowns[landed:]:
+                true = d.site_xpos[self.sole_site[side]].copy()
+                self._true_touchdowns.append((t, side, index, true, planned))
         mujoco.mj_subtreeVel(self.model, d)
         com, vel = d.subtree_com[self.pelvis].copy(), d.subtree_linvel[self.pelvis].copy()
-        true_dcm = com[:2] + vel[:2] / self.omega
+        (cx, cy, _), (vx, vy, _), w = com.tolist(), vel.tolist(), self.omega
+        true_dcm = np.array((cx + vx / w, cy + vy / w))  # floats: c + c' / omega
         quat = d.qpos[3:7].copy()
         mujoco.mju_normalize4(quat)  # as the state conversion does
         self._true_quat = quat
