@@ -56,7 +56,6 @@ from biped_dcm.backends.mujoco_judge import (
 from biped_dcm.backends.mujoco_metrics import RunMetrics
 from biped_dcm.backends.mujoco_phase import (
     DOUBLE_SUPPORT,
-    LATE_LANDING_WAIT,
     TOUCHDOWN_FORCE,
     Support,
     SupportPhase,
@@ -123,10 +122,7 @@ class MujocoBackend:
             scenario.sensing, m, d, self.robot, self.omega, self.sole_site, self.dt
         )
         self._true_touchdowns: list[tuple] = []
-        # A re-timed swing may reach its touch-down time in the air: with step adjustment
-        # on, a late foot lands when it is sensed on the ground (docs/stepping.md).
-        wait = LATE_LANDING_WAIT if scenario.stepping.enabled else 0.0
-        self.phase = SupportPhase(self.gait, self.robot.sole_size, wait)
+        self.phase = SupportPhase(self.gait, self.robot.sole_size)
         self.targets = Targets(self.gait, self.phase, scenario.model.com_height, rs.swing_clearance)
         self.ik = WholeBodyIK(self.robot)
         self.wbc = WholeBodyController(

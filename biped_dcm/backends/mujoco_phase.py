@@ -5,11 +5,8 @@ before t = 0.
 (:meth:`SupportPhase.update`, from the estimate): the step running, the feet the joint
 level treats as stance (a swing foot that lands early becomes a stance foot: latched),
 where each foot landed (its pose becomes the stance reference) and the support polygon
-of those feet. With a ``landing_wait`` (step adjustment on: a re-timed swing may reach
-its touch-down time still in the air), a swing foot not yet sensed on the ground at its
-planned touch-down stays a swing foot until its sole carries load, at most
-``landing_wait`` and never past the next lift-off; the plan's timing then takes over.
-Reading it (:attr:`SupportPhase.current`, :meth:`SupportPhase.polygon`) changes nothing.
+of those feet. Reading it (:attr:`SupportPhase.current`, :meth:`SupportPhase.polygon`)
+changes nothing.
 
 :class:`WeightShift` is the phase before the run: both feet in stance, the DCM moved
 from between the feet to the plan's start value by a ZMP law of its own.
@@ -31,12 +28,6 @@ from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
 TOUCHDOWN_FORCE = 30.0
 #: A swing foot can touch down early once this fraction of its swing time has passed.
 EARLY_TOUCHDOWN_FRACTION = 0.7
-#: [s] Longest wait, past its planned touch-down, for a late swing foot to be sensed on
-#: the ground (step adjustment on; docs/stepping.md).
-LATE_LANDING_WAIT = 0.08
-#: [m] A late swing sole estimated this close above the stance sole's height is on the
-#: ground (the load sensors' reading comes ticks late, the joint encoders' does not).
-LATE_CONTACT_HEIGHT = 0.002
 BOTH_FEET = tuple(SIDES)
 
 
@@ -65,8 +56,6 @@ class SupportPhase:
     Args:
         gait: the contact schedule.
         sole_size: (length, width) of a sole [m].
-        landing_wait: [s] how long past its planned touch-down a swing foot not yet
-            carrying load stays a swing foot (0: it lands at the planned time).
 
     Attributes:
         current: the support of the tick (after :meth:`update`).
@@ -76,12 +65,9 @@ class SupportPhase:
             landing during the run.
     """
 
-    def __init__(
-        self, gait: GaitSchedule, sole_size: tuple[float, float], landing_wait: float = 0.0
-    ) -> None:
+    def __init__(self, gait: GaitSchedule, sole_size: tuple[float, float]) -> None:
         self.gait = gait
         self.sole_size = sole_size
-        self.landing_wait = landing_wait
         self.current = Support(None, BOTH_FEET)
         self.landed: dict[str, pin.SE3] = {}
         self.landed_arrays: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -99,7 +85,7 @@ class SupportPhase:
     def update(self, t: float, est: Estimate, estimator: Estimator) -> Support:
         """The support at time ``t`` [s]; records the feet that land now (their pose from
         ``estimator``)."""
-        step, stance = self._stance(t, est.foot_fz, estimator)
+        step, stance = self._stance(t, est.foot_fz)
         cur = self.current
         if step is not cur.step or stance != cur.stance or cur.changed:
             self.current = Support(step, stance, stance != cur.stance)  # else: as it was
@@ -121,15 +107,9 @@ class SupportPhase:
             self._in_contact[side] = now
         return self.current
 
-    def _stance(
-        self, t: float, foot_fz: np.ndarray, estimator: Estimator
-    ) -> tuple[StepContacts | None, tuple]:
+    def _stance(self, t: float, foot_fz: np.ndarray) -> tuple[StepContacts | None, tuple]:
         """The current step and the feet the QP treats as stance."""
         step = self.gait.step_at(t)
-        if self.landing_wait > 0.0:
-            late = self._late_step(t, step, foot_fz, estimator)
-            if late is not None:
-                return late, (late.support,)
         if step is None:
             return None, BOTH_FEET
         if t < step.t_liftoff:
@@ -143,28 +123,6 @@ class SupportPhase:
             self._touched_step = step.index
             return step, (step.support, step.swing)
         return step, (step.support,)
-
-    def _late_step(
-        self, t: float, step: StepContacts | None, foot_fz: np.ndarray, estimator: Estimator
-    ) -> StepContacts | None:
-        """The step whose swing foot is still in the air past its planned touch-down
-        (carrying no more than :data:`TOUCHDOWN_FORCE`, its sole estimated at least
-        :data:`LATE_CONTACT_HEIGHT` above the stance sole), within the wait; else None."""
-        steps = self.gait.steps
-        if not steps:
-            return None
-        prev = steps[-1] if step is None else steps[step.index - 1] if step.index else None
-        if prev is None or self._in_contact[prev.swing]:
-            return None
-        end = prev.t_touchdown + self.landing_wait
-        if step is not None:
-            end = min(end, step.t_liftoff)
-        if t >= end or foot_fz[SIDES.index(prev.swing)] > TOUCHDOWN_FORCE:
-            return None
-        floor = self.landed[prev.support].translation[2]
-        if estimator.sole_pose(prev.swing).translation[2] - floor < LATE_CONTACT_HEIGHT:
-            return None
-        return prev
 
     def polygon(self) -> SupportPolygon:
         """The support polygon of the current stance feet, where they landed."""

@@ -2,10 +2,7 @@
 trunk and COM.
 
 - the stance sole (limb 1 of the IK): where it landed;
-- the other sole: on its swing spline while it swings (level), else where it landed; a
-  swing foot kept swinging past its touch-down time (a late landing, see
-  :class:`~biped_dcm.backends.mujoco_phase.SupportPhase`) goes on down from the
-  spline's end at :data:`LATE_DESCENT_SPEED`, to :data:`LATE_DESCENT_DEPTH` below it;
+- the other sole: on its swing spline while it swings (level), else where it landed;
 - the trunk: upright (the IK's default);
 - the COM (3D): at the *estimated* horizontal COM and the plan's COM height. The COM is
   moved by the ground reaction, i.e. by the CoP the joint level realises; the DCM
@@ -31,10 +28,6 @@ _IDENTITY3 = np.eye(3)
 _IDENTITY3.setflags(write=False)
 #: Share of the swing time in which the swing sole moves horizontally.
 SWING_HORIZONTAL_FRACTION = 0.85
-#: [m/s] Descent of a swing sole still in the air past its touch-down time.
-LATE_DESCENT_SPEED = 0.1
-#: [m] How far below the footprint that descent goes at most.
-LATE_DESCENT_DEPTH = 0.01
 
 
 @dataclass
@@ -133,12 +126,4 @@ class Targets:
             )
             self._swing_step = step.index
         sample = self._swing.sample(t)
-        late = t - self._swing.t_end
-        if late > 0.0:  # a late landing: on down, towards the ground
-            sink = LATE_DESCENT_SPEED * late
-            velocity = np.zeros(3)
-            if sink < LATE_DESCENT_DEPTH:
-                velocity[2] = -LATE_DESCENT_SPEED
-            position = sample.position - np.array([0.0, 0.0, min(sink, LATE_DESCENT_DEPTH)])
-            return SwingTask(step.swing, position, velocity, np.zeros(3))
         return SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration)
