@@ -205,7 +205,6 @@ class KinematicInertialEstimator:
         self.contact = [True, True]
         self._count = [0, 0]
         self.compiled = compiled
-        self.last: StateEstimate | None = None
         self._last_q: np.ndarray | None = None
         self.reading: np.ndarray | None = None
         self._fk_data = pm.createData()
@@ -283,7 +282,6 @@ class KinematicInertialEstimator:
         left sole (the pose a real robot's odometry starts from: where it was placed)."""
         q, _ = self._to_pin(data.qpos, data.qvel)
         self._q_reset = q.copy()
-        self.last = None
         self._last_q = None
         self.quat = np.array((q[6], q[3], q[4], q[5]))
         self.bias = np.zeros(3)
@@ -303,7 +301,6 @@ class KinematicInertialEstimator:
         frame read stays in :attr:`reading` until the next update."""
         self.reading = self.sensors.sample(data.sensordata)
         est = self.update_from_sensors(t, self.reading)
-        self.last = est
         self._last_q = est.q
         return est
 
@@ -313,7 +310,6 @@ class KinematicInertialEstimator:
         self.reading = self.sensors.sample(data.sensordata)
         out = self._filter(self.reading)
         self._last_q = out[OUT["q"]]
-        self.last = None
         return out
 
     def sole_pose(self, side: str) -> pin.SE3:
