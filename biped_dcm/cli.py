@@ -85,8 +85,13 @@ def _parser() -> argparse.ArgumentParser:
 def headless() -> None:
     """What the command line runs under: MuJoCo without its OpenGL back ends (nothing
     here renders with MuJoCo; pictures come from Rerun), unless ``MUJOCO_GL`` says
-    otherwise. Saves ``import mujoco`` loading GLFW (~50 ms of every run's start)."""
+    otherwise. Saves ``import mujoco`` loading GLFW (~50 ms of every run's start). And
+    numba without its BLAS probe, which would import SciPy's linear algebra for nothing
+    (:func:`biped_dcm.robot.jit.skip_blas_probe`, ~0.25 s)."""
     os.environ.setdefault("MUJOCO_GL", "disable")
+    from biped_dcm.robot.jit import skip_blas_probe
+
+    skip_blas_probe()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -195,3 +195,32 @@ def test_buffer_views_are_the_record_memory():
     rec = buf.array[0]
     assert (rec["x"], rec["n"], rec["v"][2], rec["sub"]["m"][1, 2]) == (1.5, 7, 3.0, 4.0)
     assert all(np.shares_memory(getattr(v, n), buf.array) for n in ("x", "n", "v", "sub"))
+
+
+# In a fresh process: the loop's kernels loaded, then what numba's BLAS probe found and
+# whether SciPy's linear algebra was imported for it.
+BLAS_PROBE = """
+import sys
+{prelude}
+from biped_dcm.robot.jit import load_kernels
+load_kernels()
+import numba.np.arraymath as am
+print(am._HAVE_BLAS, "scipy.linalg" in sys.modules)
+"""
+
+
+def _blas_probe(prelude: str) -> list[str]:
+    code = BLAS_PROBE.format(prelude=prelude)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return out.stdout.split()
+
+
+def test_the_command_line_loads_the_kernels_without_scipy():
+    # biped-dcm's own processes skip numba's BLAS probe: it would import scipy.linalg
+    # (~0.25 s of every run's start) for kernels that use no BLAS.
+    assert _blas_probe("from biped_dcm.cli import headless; headless()") == ["False", "False"]
+
+
+def test_a_library_import_leaves_numbas_blas_probe_alone():
+    # Imported as a library, the package must not change other numba code's np.dot.
+    assert _blas_probe("") == ["True", "True"]

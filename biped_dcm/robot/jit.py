@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from functools import cache
@@ -37,6 +38,7 @@ __all__ = [
     "kernels_cached",
     "load_kernels",
     "njit",
+    "skip_blas_probe",
     "source_key",
 ]
 
@@ -126,6 +128,44 @@ def kernel_cache_dir() -> Path | None:
     return None
 
 
+_skip_blas_probe = False
+
+
+def skip_blas_probe() -> None:
+    """In a process of our own (the command line calls this first thing): load numba's
+    array functions, when the first kernel is made, without their BLAS probe. Saves ~0.25 s
+    of every robot run's start.
+
+    When numba first loads or compiles a kernel it imports ``numba.np.arraymath``, which
+    probes for a BLAS by importing ``scipy.linalg.cython_blas``; that imports all of
+    ``scipy.linalg`` and, through SciPy's array-API layer, numpy's ``f2py``, ``ma`` and
+    ``testing``. The kernels here use no BLAS (plain loops, see
+    :mod:`biped_dcm.robot.qp_kernels`), and nothing else in a run needs SciPy. With the
+    probe answered "no BLAS", numba computes ``np.dot`` of two vectors in compiled code by
+    a plain loop; every other linear-algebra function still imports SciPy when it is
+    compiled. A library import does not do this (it would change other numba code of the
+    process): only :func:`biped_dcm.cli.headless` asks for it.
+    """
+    global _skip_blas_probe
+    _skip_blas_probe = True
+
+
+@cache
+def _load_numba_arrays() -> None:
+    """``numba.np.arraymath`` loaded, its BLAS probe answered "none" (see
+    :func:`skip_blas_probe`); nothing if it or ``scipy.linalg`` is already loaded (the probe
+    ran, or costs nothing now)."""
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    name = "scipy.linalg.cython_blas"
+    sys.modules[name] = None  # an import of it raises ModuleNotFoundError at once
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if name in sys.modules and sys.modules[name] is None:
+            del sys.modules[name]
+
+
 def njit(*args, **options) -> Callable:
     """``numba.njit``, cached in :func:`kernel_cache_dir` (``cache=True`` is implied):
     the decorator of every kernel in :data:`KERNEL_SOURCES`.
@@ -138,6 +178,9 @@ def njit(*args, **options) -> Callable:
     if len(args) == 1 and callable(args[0]):  # bare @njit
         return njit(**options)(args[0])
     import numba
+
+    if _skip_blas_probe:
+        _load_numba_arrays()
 
     directory = kernel_cache_dir()
     options["cache"] = directory is not None
