@@ -210,12 +210,15 @@ def load_kernels() -> None:
     """Compile (or load from the cache) every kernel the loop calls, in this process.
 
     Building the IK, the whole-body controller, the state estimator, the soles' contact
-    reader and the judge does it: each runs its kernels once in its constructor.
+    reader and the judge does it: each runs its kernels once in its constructor; the
+    whole-body controller's fallback kernels, which a run loads only if it needs them,
+    are loaded too (:func:`biped_dcm.robot.qp_kernels.warm_up_fallback`).
     """
     from biped_dcm.backends.mujoco_contacts import SoleContacts
     from biped_dcm.backends.mujoco_judge import PhysicalJudge
     from biped_dcm.robot.ik import WholeBodyIK
     from biped_dcm.robot.model import load_mujoco, robot_model
+    from biped_dcm.robot.qp_kernels import warm_up_fallback
     from biped_dcm.robot.wbc import WholeBodyController
     from biped_dcm.sensing.estimator import KinematicInertialEstimator
     from biped_dcm.sensing.settings import SensingSpec
@@ -223,6 +226,7 @@ def load_kernels() -> None:
     robot = robot_model()
     WholeBodyIK(robot)
     WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
+    warm_up_fallback(robot.pin_model.nv)
     model = load_mujoco()[0]
     KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
     sides = robot.sole_frame_ids

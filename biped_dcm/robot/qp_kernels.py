@@ -81,6 +81,7 @@ __all__ = [
     "tick",
     "update_ldot",
     "warm_up",
+    "warm_up_fallback",
     "workspace_layout",
 ]
 
@@ -307,11 +308,10 @@ def filter_ldot(constants, Ag, dAg, dv, v) -> None:
     update_ldot(constants[0], Ag, dAg, dv, v)
 
 
-def warm_up(nv: int = 18) -> None:
-    """Compile (first process) or load from the kernel cache (later ones) the kernels for
-    the argument types :mod:`biped_dcm.robot.wbc` passes, on a trivial problem (identity
-    rotations and mass matrix, no load), so that the first tick of a loop does not pay for
-    it (~0.2 s loading, seconds compiling)."""
+def _trivial(nv: int):
+    """A trivial problem of ``nv`` velocities for the warm-ups (identity rotations and
+    mass matrix, no load): the constants, and the arguments of :func:`tick` after the
+    workspace, before ``stance1, swing_side`` and after them."""
     nj = nv - 6
     consts = Buffer(constants_layout(nv))
     c = consts.view
@@ -328,12 +328,36 @@ def warm_up(nv: int = 18) -> None:
     R = np.asfortranarray(np.eye(3))
     sole = [(R, np.array([0.0, 0.1 * side, 0.0]), R, np.zeros(6), np.zeros(6)) for side in (0, 1)]
     vec, s3 = np.zeros(nv), np.zeros(3)
-    for n_feet, stance1, swing_side in ((1, -1, 1), (2, 1, -1)):
+    before = (M, np.zeros(nv), J, R, np.zeros(3), J, J, *sole[0], *sole[1])
+    before += (vec, vec, vec, vec, np.zeros(2), s3, 0)
+    return consts, before, (s3, s3, s3, s3)
+
+
+#: The workspace layouts the loop uses: (stance feet, stance1, swing side).
+_LAYOUTS = ((1, -1, 1), (2, 1, -1))
+
+
+def warm_up(nv: int = 18) -> None:
+    """Compile (first process) or load from the kernel cache (later ones) :func:`tick` for
+    the argument types :mod:`biped_dcm.robot.wbc` passes, on a trivial problem, so that
+    the first tick of a loop does not pay for it (~0.1 s loading, seconds compiling). The
+    fallback's kernels, which a walk never needs, load when a solve first needs them
+    (~25 ms each), or with :func:`warm_up_fallback`."""
+    consts, before, after = _trivial(nv)
+    for n_feet, stance1, swing_side in _LAYOUTS:
         work = Buffer(workspace_layout(nv, n_feet))
-        tick(
-            consts.array, work.array, M, np.zeros(nv), J, R, np.zeros(3), J, J, *sole[0], *sole[1],
-            vec, vec, vec, vec, np.zeros(2), s3, 0, stance1, swing_side, s3, s3, s3, s3,
-        )  # fmt: skip
+        tick(consts.array, work.array, *before, stance1, swing_side, *after)
+
+
+def warm_up_fallback(nv: int = 18) -> None:
+    """:func:`warm_up` of the kernels the whole-body controller's fallback calls
+    (:func:`finish`, :func:`learn_states`, :func:`solve_on_states`) and of
+    :func:`solve_from_states` (tests call it on its own): what
+    :func:`biped_dcm.robot.jit.load_kernels` loads before worker processes start."""
+    consts, before, _ = _trivial(nv)
+    M, J, vec = before[0], before[2], np.zeros(nv)
+    for n_feet, _, _ in _LAYOUTS:
+        work = Buffer(workspace_layout(nv, n_feet))
         finish(consts.array, work.array, M, np.zeros(nv), J, J, vec)
         w = work.view
         learn_states(np.zeros(w.x.shape[0]), nv, 0.5, w.states, w.D, w.d_lo, w.d_hi, w.tstates)
