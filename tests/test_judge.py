@@ -174,3 +174,32 @@ def test_sole_clearance_skips_only_ticks_that_cannot_lower_its_minimum(
     assert clearance.metrics()["sole_clearance_min"] == min(exact)
     assert min(exact) < exact[0]  # the poses do bring the soles closer than side by side
     assert 0 < len(queried) < len(exact)  # and some ticks took the shortcut
+
+
+def test_box_gap_bound_never_exceeds_mujocos_distance(mj_scene, stand):
+    """The clearance's lower bound against MuJoCo's own box-box distance, on random poses of
+    the left leg (the soles apart, close and crossing): never above it, and close to it
+    when the soles are side by side (the bound is what lets most ticks skip the query)."""
+    from biped_dcm.backends.mujoco_stepping import CLEARANCE_RANGE
+    from biped_dcm.robot.truth_kernels import box_gap_bound
+
+    d, _ = stand
+    geoms = tuple(mj_scene.geom(f"{s}_sole_box").id for s in SIDES)
+    fromto = np.zeros(6)
+    adr = [mj_scene.joint(f"left_{j}").qposadr[0] for j in ("hip_roll", "hip_pitch", "knee")]
+    rng = np.random.default_rng(3)
+    q0 = d.qpos.copy()
+    slack = []
+    for _ in range(200):
+        d.qpos[:] = q0
+        d.qpos[adr] += rng.uniform(-0.4, 0.4, 3)
+        mujoco.mj_forward(mj_scene, d)
+        exact = mujoco.mj_geomDistance(mj_scene, d, *geoms, CLEARANCE_RANGE, fromto)
+        bound = box_gap_bound(d.geom_xpos, d.geom_xmat, mj_scene.geom_size, *geoms)
+        assert bound <= exact + 1e-9
+        slack.append(exact - bound)
+    d.qpos[:] = q0
+    mujoco.mj_forward(mj_scene, d)
+    exact = mujoco.mj_geomDistance(mj_scene, d, *geoms, CLEARANCE_RANGE, fromto)
+    bound = box_gap_bound(d.geom_xpos, d.geom_xmat, mj_scene.geom_size, *geoms)
+    assert exact - bound < 0.005  # standing: soles side by side, the bound nearly exact

@@ -11,12 +11,11 @@ the soles' clearance judged from MuJoCo's true state.
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
 from biped_dcm.gait import gait_schedule
+from biped_dcm.robot.truth_kernels import box_gap_bound
 
 #: Distances beyond this are not computed exactly (the soles are far apart) [m].
 CLEARANCE_RANGE = 1.0
@@ -44,23 +43,19 @@ class SoleClearance:
         self.geoms = geoms
         self.minimum = np.inf
         self._fromto = np.zeros(6)
-        # The two boxes' circumscribed radii summed [m]: they are at least their centres'
-        # distance minus this apart.
-        self._reach = sum(float(np.linalg.norm(model.geom_size[g])) for g in geoms)
+        # The soles are boxes (robot_model checks the MJCF).
+        box_gap_bound(np.zeros((2, 3)), np.zeros((2, 9)), np.ones((2, 3)), 0, 1)  # load
 
     def update(self, data) -> None:
-        """Count this tick's distance (negative if the boxes overlap); skipped when the
-        boxes' centres are too far apart for it to be below the minimum so far."""
-        xpos = data.geom_xpos
-        (ax, ay, az), (bx, by, bz) = xpos[self.geoms[0]].tolist(), xpos[self.geoms[1]].tolist()
-        if (
-            math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - self._reach
-            >= self.minimum
+        """Count this tick's distance (negative if the boxes overlap); skipped when a lower
+        bound on it (:func:`~biped_dcm.robot.truth_kernels.box_gap_bound`) is not below
+        the minimum so far."""
+        a, b = self.geoms
+        if box_gap_bound(data.geom_xpos, data.geom_xmat, self.model.geom_size, a, b) >= (
+            self.minimum
         ):
             return
-        dist = mujoco.mj_geomDistance(
-            self.model, data, self.geoms[0], self.geoms[1], CLEARANCE_RANGE, self._fromto
-        )
+        dist = mujoco.mj_geomDistance(self.model, data, a, b, CLEARANCE_RANGE, self._fromto)
         self.minimum = min(self.minimum, float(dist))
 
     def metrics(self) -> dict:

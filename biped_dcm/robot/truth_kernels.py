@@ -1,7 +1,8 @@
 """What the robot backend reads of MuJoCo's true state every tick, compiled: the soles'
-loads from the contact arrays (:class:`biped_dcm.backends.mujoco_contacts.SoleContacts`)
-and the judge of the feet and motors (:class:`biped_dcm.backends.mujoco_judge.
-PhysicalJudge`). Never the controller's: they judge and measure a run.
+loads from the contact arrays (:class:`biped_dcm.backends.mujoco_contacts.SoleContacts`),
+the judge of the feet and motors (:class:`biped_dcm.backends.mujoco_judge.
+PhysicalJudge`) and a lower bound on the soles' distance (:class:`biped_dcm.backends.
+mujoco_stepping.SoleClearance`). Never the controller's: they judge and measure a run.
 
 Plain loops over a handful of numbers. ``tests/test_contacts.py`` checks the loads against
 MuJoCo's ``mj_contactForce`` (:meth:`SoleContacts._read_loop
@@ -15,7 +16,30 @@ import math
 
 from biped_dcm.robot.jit import njit
 
-__all__ = ["judge_feet", "sole_loads"]
+__all__ = ["box_gap_bound", "judge_feet", "sole_loads"]
+
+
+@njit
+def box_gap_bound(xpos, xmat, size, a, b) -> float:
+    """A lower bound [m] on the distance between the box geoms ``a`` and ``b`` (negative:
+    they may overlap), from MuJoCo's ``geom_xpos`` (ngeom, 3), ``geom_xmat`` (ngeom, 9)
+    and ``geom_size`` (ngeom, 3) (half-extents): the gap between the two boxes'
+    projections on the line through their centres, ``n . (c_b - c_a) - h_a(n) - h_b(n)``
+    with ``h(n) = sum_i size_i |n . axis_i|`` a box's extent along the unit vector ``n``.
+    Any two convex sets are at least their projections' gap apart on any line."""
+    dx = xpos[b, 0] - xpos[a, 0]
+    dy = xpos[b, 1] - xpos[a, 1]
+    dz = xpos[b, 2] - xpos[a, 2]
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if norm == 0.0:
+        return -math.inf
+    nx, ny, nz = dx / norm, dy / norm, dz / norm
+    gap = norm
+    for g in (a, b):
+        for i in range(3):  # the box's axis i is column i of its rotation (row-major xmat)
+            proj = nx * xmat[g, i] + ny * xmat[g, 3 + i] + nz * xmat[g, 6 + i]
+            gap -= size[g, i] * abs(proj)
+    return gap
 
 
 @njit
