@@ -124,7 +124,7 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
         robot_model()
         load_mujoco(scene=True)
         times["models"] = lap()
-        load_kernels()
+        load_kernels(fallback=False)  # what a run loads
         times["kernels"] = lap()
     else:
         times["models"] = times["kernels"] = (0.0, 0.0)

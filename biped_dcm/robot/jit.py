@@ -206,13 +206,14 @@ def kernels_cached() -> bool:
     return all(any(directory.glob(f"*/{name}.*.nbi")) for name in KERNEL_MODULES)
 
 
-def load_kernels() -> None:
+def load_kernels(fallback: bool = True) -> None:
     """Compile (or load from the cache) every kernel the loop calls, in this process.
 
     Building the IK, the whole-body controller, the state estimator, the soles' contact
     reader and the judge does it: each runs its kernels once in its constructor; the
     whole-body controller's fallback kernels, which a run loads only if it needs them,
-    are loaded too (:func:`biped_dcm.robot.qp_kernels.warm_up_fallback`).
+    are loaded too unless ``fallback`` is false
+    (:func:`biped_dcm.robot.qp_kernels.warm_up_fallback`).
     """
     from biped_dcm.backends.mujoco_contacts import SoleContacts
     from biped_dcm.backends.mujoco_judge import PhysicalJudge
@@ -226,7 +227,8 @@ def load_kernels() -> None:
     robot = robot_model()
     WholeBodyIK(robot)
     WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
-    warm_up_fallback(robot.pin_model.nv)
+    if fallback:
+        warm_up_fallback(robot.pin_model.nv)
     model = load_mujoco()[0]
     KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
     sides = robot.sole_frame_ids
