@@ -86,6 +86,14 @@ __all__ = [
     "push_bodies",
 ]
 
+def reading_age(sensing, dt: float) -> float:
+    """How old the joint readings of the estimate are [s]: the sensors' latency on the
+    kinematic-inertial estimator, none on MuJoCo's state."""
+    if sensing.estimator == "ground_truth":
+        return 0.0
+    return sensing.latency_ticks(dt) * dt
+
+
 DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 
 
@@ -132,8 +140,11 @@ class MujocoBackend:
         self.joint_level: JointLevel = (
             TorqueQP(self.wbc)
             if rs.joint_level == "torque"
-            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase)
-        )
+            else PositionServos(
+                m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase,
+                latency=reading_age(scenario.sensing, self.dt),
+            )
+        )  # fmt: skip
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)
         self.metrics = RunMetrics()

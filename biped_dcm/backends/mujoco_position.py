@@ -48,7 +48,12 @@ from biped_dcm.backends.mujoco_phase import SupportPhase
 from biped_dcm.backends.mujoco_targets import TickTargets
 from biped_dcm.lip import GRAVITY
 from biped_dcm.robot.model import SIDES, RobotModel
-from biped_dcm.robot.reference_dynamics import AnkleTorques, MultibodyOffset, StaticTorques
+from biped_dcm.robot.reference_dynamics import (
+    AnkleTorques,
+    MultibodyOffset,
+    SmoothSetpoint,
+    StaticTorques,
+)
 from biped_dcm.robot.stabilizer import ComReference, ForceDifference, split_cop
 from biped_dcm.robot.wbc import SwingTask
 from biped_dcm.support import SupportPolygon
@@ -76,6 +81,15 @@ OFFSET_MAX = 0.1
 COP_MARGIN = 0.02
 #: How far inside its sole each sole's share of a double-support CoP stays [m].
 SOLE_MARGIN = 0.01
+COM_FEEDBACK_TAU = 0.02
+COM_FEEDBACK_SS = 0.0
+FEEDBACK_RAMP = 0.02
+SS_INPUT = "command"
+SMOOTH_OMEGA = 100.0
+VFF_SMOOTH = False
+OFFSET_SMOOTH = True
+LATENCY_COMP = 1.0
+_NO_ZMP = np.full(2, np.nan)
 
 
 class PositionServos:
@@ -100,8 +114,10 @@ class PositionServos:
         dt: float,
         sole_half: tuple[float, float],
         phase: SupportPhase,
+        latency: float = 0.0,
     ) -> None:
         self.omega = omega
+        self.latency = latency
         self.dt = dt
         self.sole_half = sole_half
         self.weight = robot.total_mass * GRAVITY
@@ -122,6 +138,7 @@ class PositionServos:
         self.static = StaticTorques(robot)
         self.ankles = AnkleTorques(robot)
         self.offset = MultibodyOffset(robot, dt)
+        self.smooth = SmoothSetpoint(robot, SMOOTH_OMEGA)
         self._offset = np.zeros(2)  # of the last tick's setpoint motion
         self._shares: dict[str, float] = {}
         self._soles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -132,6 +149,8 @@ class PositionServos:
         self._tau = data.actuator_force
         self.com: ComReference | None = None  # of the running double support
         self.force_difference = ForceDifference()
+        self._com_lag = np.zeros(2)
+        self._fb_gain = 0.0
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -150,18 +169,30 @@ class PositionServos:
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
         p_lip = cop - self._offset
-        if len(stance) == 1:
-            self.com = None
+        if self.com is None:  # the first tick (of the weight shift): from the estimate
+            self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+            self._com_lag[:] = 0.0
+        single = len(stance) == 1
+        if single and SS_INPUT == "measured" and not np.isnan(est.cop[:2]).any():
+            self.com.update(est.cop[:2] - self._offset, _NO_ZMP, dt)
+        elif single:
+            self.com.update(p_lip, _NO_ZMP, dt)
+        else:
+            self.com.update(p_lip, est.cop - self._offset, dt)
+        com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt).copy()
+        # The reference minus the estimated COM, low-passed (the servos' slow sag
+        # under the load; the estimate's tick-to-tick noise filtered out).
+        self._com_lag += -math.expm1(-dt / COM_FEEDBACK_TAU) * (
+            (com_xy - est.com[:2]) - self._com_lag
+        )
+        gain = COM_FEEDBACK_SS if single else COM_FEEDBACK
+        self._fb_gain += -math.expm1(-dt / FEEDBACK_RAMP) * (gain - self._fb_gain)
+        com_xy += self._fb_gain * self._com_lag
+        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+        if single:
             self.force_difference.relax(dt)
-            com = tgt.com  # the estimated COM at the plan's height
             split = {stance[0]: (cop, 1.0)}
         else:
-            if self.com is None:
-                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
-            self.com.update(p_lip, est.cop - self._offset, dt)
-            com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt)
-            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
-            com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
             on_left, on_right = split_cop(cop, left, right, self.sole_half, SOLE_MARGIN)
@@ -200,15 +231,21 @@ class PositionServos:
     ) -> JointCommand:
         """The joint setpoints [rad] to the servos (module doc), inside their ctrlrange;
         the CoP asked of the feet as :attr:`JointCommand.cop`."""
+        offset = self.smooth.update(q_ref, self.dt)
+        v_ff = self.smooth.v if VFF_SMOOTH else v_ref
         tau = self.static.torques(q_ref, self._shares)[self._order]
-        ff = tau + self._kv * v_ref[self._pin_v]
+        ff = tau + self._kv * v_ff[self._pin_v]
         ctrl = q_ref[self._pin_q] + ff / self._kp
         for side, tau_ankle in self.ankles.torques(est.q, self._soles).items():
             i = self._ankle_act[side]
-            servo = tau_ankle + self._kv[i] * est.v[self._pin_v[i]]
-            ctrl[i] = est.q[self._pin_q[i]] + servo / self._kp[i]
+            v_ankle = est.v[self._pin_v[i]]
+            servo = tau_ankle + self._kv[i] * v_ankle
+            q_now = est.q[self._pin_q[i]] + LATENCY_COMP * self.latency * v_ankle
+            ctrl[i] = q_now + servo / self._kp[i]
         ctrl = np.clip(ctrl, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
-        self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)
+        if not OFFSET_SMOOTH:
+            offset = self.offset.update(q_ref, v_ref)
+        self._offset = np.clip(offset, -OFFSET_MAX, OFFSET_MAX)
         return JointCommand(ctrl, self._tau, self._cop_asked.copy())

@@ -101,6 +101,46 @@ class MultibodyOffset:
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
 
 
+class SmoothSetpoint:
+    """The joint setpoint through a critically damped filter
+    (:class:`~biped_dcm.robot.stabilizer.CriticallyDamped`, on the configuration
+    manifold: the error in the tangent space at the new setpoint), and the multibody
+    offset of the filtered motion from its own acceleration,
+    ``dL/dt = (A_g a + dA_g v)_angular`` (no difference quotient of the setpoint).
+
+    Args:
+        robot: the robot model.
+        omega: the filter's frequency [1/s].
+    """
+
+    def __init__(self, robot: RobotModel, omega: float) -> None:
+        from biped_dcm.robot.stabilizer import CriticallyDamped
+
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.law = CriticallyDamped(omega)
+        self.weight = float(sum(i.mass for i in self.model.inertias)) * GRAVITY
+        self.q: np.ndarray | None = None
+        self.v = np.zeros(self.model.nv)
+        self.a = np.zeros(self.model.nv)
+        self.ldot = np.zeros(3)
+
+    def update(self, q_ref: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` towards the setpoint ``q_ref``; returns the offset (2,) [m]
+        of the filtered motion (world frame). :attr:`q`, :attr:`v`, :attr:`a` hold the
+        filtered configuration, velocity and acceleration."""
+        if self.q is None:
+            self.q = q_ref.copy()
+        e = pin.difference(self.model, q_ref, self.q)
+        e, self.v, self.a = self.law.step(e, self.v, dt)
+        self.q = pin.integrate(self.model, q_ref, e)
+        hg = pin.computeCentroidalMomentumTimeVariation(
+            self.model, self.data, self.q, self.v, self.a
+        )
+        self.ldot[:] = np.asarray(self.data.dhg.angular)
+        return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
+
+
 class AnkleTorques:
     """Ankle torques for a chosen CoP of each stance sole (module doc).
 

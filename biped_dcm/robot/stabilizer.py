@@ -191,3 +191,40 @@ def split_cop(cop, foot_a, foot_b, half: tuple[float, float], margin: float):
     cop_a = a + np.clip(rest, -reach, reach)
     cop_b = b + np.clip(rest, -reach, reach)
     return (cop_a, 1.0 - share_b), (cop_b, share_b)
+
+
+class CriticallyDamped:
+    """A critically damped second-order filter, ``x'' = w^2 (u - x) - 2 w x'``
+    (elementwise), integrated exactly for the input ``u`` held over each tick.
+
+    It follows its input with a lag of ``2 / w`` and gives the smooth velocity ``x'``
+    and acceleration ``x''`` of it: the input's tick-to-tick noise reaches the velocity
+    attenuated by about ``w dt`` and the acceleration by ``(w dt)^2``, where a
+    difference quotient would amplify it by ``1 / dt`` and ``1 / dt^2``.
+
+    The state is kept as the error ``e = x - u`` and its rate, so that a caller on a
+    manifold (a configuration with a quaternion) can give ``e`` in the tangent space at
+    ``u`` (:meth:`step`). With ``u`` held, ``e(t) = (e0 + (v0 + w e0) t) exp(-w t)`` and
+    ``e'(t) = (v0 - w (v0 + w e0) t) exp(-w t)``.
+
+    Args:
+        omega: the filter's frequency ``w`` [1/s] (> 0).
+    """
+
+    def __init__(self, omega: float) -> None:
+        if not omega > 0.0:
+            raise ValueError(f"omega must be > 0 1/s (got {omega!r})")
+        self.omega = omega
+
+    def step(self, e, v, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One tick from the error ``e = x - u`` and the rate ``v = x'`` (input held):
+        returns ``(e, v, a)`` after ``dt`` [s], ``a = x''`` there."""
+        w = self.omega
+        e = np.asarray(e, dtype=float)
+        v = np.asarray(v, dtype=float)
+        decay = math.exp(-w * dt)
+        b = v + w * e
+        e_new = (e + b * dt) * decay
+        v_new = (v - w * b * dt) * decay
+        a_new = -(w * w) * e_new - 2.0 * w * v_new
+        return e_new, v_new, a_new
