@@ -82,13 +82,15 @@ COP_MARGIN = 0.02
 #: How far inside its sole each sole's share of a double-support CoP stays [m].
 SOLE_MARGIN = 0.01
 COM_FEEDBACK_TAU = 0.02
-COM_FEEDBACK_SS = 0.0
+COM_FEEDBACK_SS = 5.0
 FEEDBACK_RAMP = 0.02
 SS_INPUT = "command"
 SMOOTH_OMEGA = 100.0
 VFF_SMOOTH = False
 OFFSET_SMOOTH = True
 LATENCY_COMP = 1.0
+MEASURED_LOAD = False
+ZMP_TAU = 0.0
 _NO_ZMP = np.full(2, np.nan)
 
 
@@ -151,6 +153,7 @@ class PositionServos:
         self.force_difference = ForceDifference()
         self._com_lag = np.zeros(2)
         self._fb_gain = 0.0
+        self._zmp: np.ndarray | None = None
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -165,7 +168,13 @@ class PositionServos:
         dt = self.dt
         rot_1, pos_1 = tgt.stance_pose
         rot_2, pos_2 = tgt.swing_pose
-        cop = np.asarray(zmp, dtype=float)[:2] + self._offset
+        zmp = np.asarray(zmp, dtype=float)[:2]
+        if ZMP_TAU > 0.0:
+            if self._zmp is None:
+                self._zmp = zmp.copy()
+            self._zmp += -math.expm1(-dt / ZMP_TAU) * (zmp - self._zmp)
+            zmp = self._zmp
+        cop = zmp + self._offset
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
         p_lip = cop - self._offset
@@ -205,10 +214,17 @@ class PositionServos:
         # Each sole's force: its share of the weight and of the LIP's horizontal force.
         f_xy = self.weight / GRAVITY * self.omega**2 * (est.com[:2] - p_lip)
         self._shares = {side: share for side, (_, share) in split.items()}
-        self._soles = {
-            side: (c, share * np.array([f_xy[0], f_xy[1], self.weight]))
-            for side, (c, share) in split.items()
-        }
+        if MEASURED_LOAD:
+            loads = dict(zip(SIDES, est.foot_fz.tolist()))
+            self._soles = {
+                side: (c, max(loads[side], 0.0) / self.weight * np.array([f_xy[0], f_xy[1], self.weight]))
+                for side, (c, share) in split.items()
+            }
+        else:
+            self._soles = {
+                side: (c, share * np.array([f_xy[0], f_xy[1], self.weight]))
+                for side, (c, share) in split.items()
+            }
         return TickTargets(tgt.stance, (rot_1, pos_1), com, (rot_2, pos_2), tgt.swing)
 
     def _polygon(self, stance: tuple[str, ...]) -> SupportPolygon:
