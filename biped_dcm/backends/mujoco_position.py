@@ -89,6 +89,7 @@ SMOOTH_OMEGA = 100.0
 VFF_SMOOTH = False
 OFFSET_SMOOTH = True
 LATENCY_COMP = 1.0
+JUMP_HOLD = True
 MEASURED_LOAD = False
 ZMP_TAU = 0.0
 _NO_ZMP = np.full(2, np.nan)
@@ -154,6 +155,7 @@ class PositionServos:
         self._com_lag = np.zeros(2)
         self._fb_gain = 0.0
         self._zmp: np.ndarray | None = None
+        self._last_stance: tuple[str, ...] | None = None
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -247,7 +249,9 @@ class PositionServos:
     ) -> JointCommand:
         """The joint setpoints [rad] to the servos (module doc), inside their ctrlrange;
         the CoP asked of the feet as :attr:`JointCommand.cop`."""
-        offset = self.smooth.update(q_ref, self.dt)
+        jump = JUMP_HOLD and self._last_stance is not None and stance != self._last_stance
+        self._last_stance = stance
+        offset = self.smooth.update(q_ref, self.dt, jump)
         v_ff = self.smooth.v if VFF_SMOOTH else v_ref
         tau = self.static.torques(q_ref, self._shares)[self._order]
         ff = tau + self._kv * v_ff[self._pin_v]

@@ -218,7 +218,9 @@ class CriticallyDamped:
 
     def step(self, e, v, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One tick from the error ``e = x - u`` and the rate ``v = x'`` (input held):
-        returns ``(e, v, a)`` after ``dt`` [s], ``a = x''`` there."""
+        returns ``(e, v, a)``, ``e`` and ``v`` after ``dt`` [s] and ``a`` the mean
+        acceleration over the tick, ``(v(dt) - v) / dt`` (the acceleration at the end of
+        the tick would carry the input's staircase: ``w^2`` times its step)."""
         w = self.omega
         e = np.asarray(e, dtype=float)
         v = np.asarray(v, dtype=float)
@@ -226,5 +228,4 @@ class CriticallyDamped:
         b = v + w * e
         e_new = (e + b * dt) * decay
         v_new = (v - w * b * dt) * decay
-        a_new = -(w * w) * e_new - 2.0 * w * v_new
-        return e_new, v_new, a_new
+        return e_new, v_new, (v_new - v) / dt
