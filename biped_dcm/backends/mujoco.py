@@ -86,6 +86,7 @@ __all__ = [
     "push_bodies",
 ]
 
+
 def reading_age(sensing, dt: float) -> float:
     """How old the joint readings of the estimate are [s]: the sensors' latency on the
     kinematic-inertial estimator, none on MuJoCo's state."""

@@ -13,10 +13,13 @@ share of the load (the shares summing to one) balances the base as well.
 The position joint level adds ``tau / kp`` to the servos' setpoints (the servos' sag
 under the robot's weight, compensated).
 
-:class:`MultibodyOffset`: the CoP shift ``(e_z x dL/dt) / (m g)`` of the setpoint motion's
-centroidal angular momentum ``L`` (about the COM): with it the COM obeys the LIP of ZMP
-``p`` when the feet's CoP is at ``p`` plus the shift. ``dL/dt`` is the difference of
-``L(q_ref, v_ref)`` over a tick, low-pass filtered (time constant ``filter``).
+:class:`SmoothSetpoint`: the multibody CoP offset ``(e_z x dL/dt) / (m g)`` of the
+setpoint motion's centroidal angular momentum ``L`` (about the COM): with it the COM
+obeys the LIP of ZMP ``p`` when the feet's CoP is at ``p`` plus the offset. ``dL/dt``
+is that of the setpoint passed through a critically damped filter, from the filter's
+own velocity and acceleration (``A_g a + dA_g v``): a difference quotient of ``L``
+would turn the setpoint's tick-to-tick noise (the estimate's, through the COM target)
+into an offset ``1 / dt`` larger.
 
 :class:`AnkleTorques`: the ankle torques that make a stance sole's ground reaction have
 its CoP at a chosen point. The foot is the last body of its leg, so at rest the ankle
@@ -29,8 +32,6 @@ torque.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -72,35 +73,6 @@ class StaticTorques:
         return tau[self._idx_v]
 
 
-class MultibodyOffset:
-    """The multibody CoP offset of the setpoint motion (module doc).
-
-    Args:
-        robot: the robot model.
-        dt: the tick [s].
-        filter: time constant of the dL/dt low-pass filter [s] (> 0).
-    """
-
-    def __init__(self, robot: RobotModel, dt: float, filter: float = 0.01) -> None:
-        self.model = robot.pin_model
-        self.data = self.model.createData()
-        self.dt = dt
-        self.alpha = -math.expm1(-dt / filter)
-        self.weight = float(sum(i.mass for i in self.model.inertias)) * GRAVITY
-        self._last: np.ndarray | None = None
-        self.ldot = np.zeros(3)
-
-    def update(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The offset (2,) [m], world frame, after this tick's setpoint ``q``, ``v``."""
-        hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
-        ang = np.array(hg.angular)
-        if self._last is not None:
-            raw = (ang - self._last) / self.dt
-            self.ldot += self.alpha * (raw - self.ldot)
-        self._last = ang
-        return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
-
-
 class SmoothSetpoint:
     """The joint setpoint through a critically damped filter
     (:class:`~biped_dcm.robot.stabilizer.CriticallyDamped`, on the configuration
@@ -125,22 +97,16 @@ class SmoothSetpoint:
         self.a = np.zeros(self.model.nv)
         self.ldot = np.zeros(3)
 
-    def update(self, q_ref: np.ndarray, dt: float, jump: bool = False) -> np.ndarray:
+    def update(self, q_ref: np.ndarray, dt: float) -> np.ndarray:
         """Advance by ``dt`` towards the setpoint ``q_ref``; returns the offset (2,) [m]
         of the filtered motion (world frame). :attr:`q`, :attr:`v`, :attr:`a` hold the
-        filtered configuration, velocity and acceleration. ``jump``: the setpoint jumped
-        (a contact switch re-frames the IK by millimetres): the filter keeps its error
-        to the setpoint instead of following the jump."""
+        filtered configuration, velocity and (mean over the tick) acceleration."""
         if self.q is None:
             self.q = q_ref.copy()
-            self._e = np.zeros(self.model.nv)
-        e = self._e if jump else pin.difference(self.model, q_ref, self.q)
+        e = pin.difference(self.model, q_ref, self.q)
         e, self.v, self.a = self.law.step(e, self.v, dt)
-        self._e = e
         self.q = pin.integrate(self.model, q_ref, e)
-        pin.computeCentroidalMomentumTimeVariation(
-            self.model, self.data, self.q, self.v, self.a
-        )
+        pin.computeCentroidalMomentumTimeVariation(self.model, self.data, self.q, self.v, self.a)
         self.ldot[:] = np.asarray(self.data.dhg.angular)
         return np.array([-self.ldot[1], self.ldot[0]]) / self.weight
 
