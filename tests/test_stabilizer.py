@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_dcm.robot.reference_dynamics import AnkleTorques
+from biped_dcm.robot.reference_dynamics import AnkleTorques, SmoothSetpoint
 from biped_dcm.robot.stabilizer import (
     ComReference,
+    CriticallyDamped,
     ForceDifference,
     ForceDifferenceGains,
     LeakyAdmittance,
@@ -162,6 +163,142 @@ def test_split_cop_keeps_each_sole_cop_inside_its_sole():
     (_, share_a), (cop_b, share_b) = split_cop([0.0, -0.3], a, b, (0.11, 0.06), 0.01)
     assert (share_a, share_b) == (0.0, 1.0)
     np.testing.assert_allclose(cop_b, [0.0, -0.2])
+
+
+def test_critically_damped_step_response_is_the_closed_form():
+    """From rest at 0 towards a held input u: x(t) = u (1 - (1 + w t) exp(-w t)) and
+    x'(t) = u w^2 t exp(-w t), at every tick to rounding; the acceleration returned is
+    the tick's mean, (x'(t) - x'(t - dt)) / dt."""
+    w, u = 80.0, 0.3
+    law = CriticallyDamped(w)
+    e, v = np.array([-u]), np.zeros(1)
+    for i in range(1, 201):
+        v_before = v.copy()
+        e, v, a = law.step(e, v, DT)
+        t = i * DT
+        assert u + e[0] == pytest.approx(u * (1.0 - (1.0 + w * t) * math.exp(-w * t)), rel=1e-12)
+        assert v[0] == pytest.approx(u * w * w * t * math.exp(-w * t), rel=1e-12)
+        assert a[0] == pytest.approx((v[0] - v_before[0]) / DT, rel=1e-12)
+
+
+def test_critically_damped_against_fine_integration_of_the_ode():
+    """x'' = w^2 (u - x) - 2 w x' with u a sinusoid held over each tick (the setpoint's
+    staircase): the exact step agrees with a fine Runge-Kutta integration, position and
+    velocity, and the mean accelerations with the fine integration's velocity changes."""
+    w = 100.0
+    law = CriticallyDamped(w)
+    x = np.zeros(2)
+    xd = np.zeros(2)
+    e, v = np.zeros(2), np.zeros(2)
+    sub = 100
+    h = DT / sub
+
+    def rate(x, xd, u):
+        return xd, w * w * (u - x) - 2.0 * w * xd
+
+    for i in range(300):
+        u = np.array([math.sin(9.0 * i * DT), 0.2 * math.cos(4.0 * i * DT)])
+        e = x - u if i == 0 else e + (u_prev - u)  # the filter's state, re-based on u
+        xd_start = xd.copy()
+        for _ in range(sub):  # classical RK4
+            k1 = rate(x, xd, u)
+            k2 = rate(x + 0.5 * h * k1[0], xd + 0.5 * h * k1[1], u)
+            k3 = rate(x + 0.5 * h * k2[0], xd + 0.5 * h * k2[1], u)
+            k4 = rate(x + h * k3[0], xd + h * k3[1], u)
+            x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            xd = xd + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        e, v, a = law.step(e, v, DT)
+        np.testing.assert_allclose(u + e, x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(v, xd, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(a, (xd - xd_start) / DT, rtol=1e-7, atol=1e-7)
+        u_prev = u
+
+
+def test_critically_damped_acceleration_is_the_input_s_delayed_by_two_over_w():
+    """A slow sinusoid through the filter: its acceleration is the input's acceleration
+    delayed by the filter's group delay 2 / w, within 2 % of the amplitude (the
+    staircase of a 1 kHz input adds no ripple to the tick's mean acceleration)."""
+    w, f = 100.0, 1.5
+    k = 2.0 * math.pi * f
+    law = CriticallyDamped(w)
+    e, v = np.zeros(1), np.zeros(1)
+    x = 0.0
+    worst = 0.0
+    for i in range(1500):
+        u = math.sin(k * i * DT)
+        e = np.array([x - u])
+        e, v, a = law.step(e, v, DT)
+        x = u + e[0]
+        if i > 300:  # the start's transient gone
+            delayed = -k * k * math.sin(k * (i * DT - 2.0 / w))
+            worst = max(worst, abs(a[0] - delayed))
+    assert worst < 0.02 * k * k, worst
+
+
+def test_critically_damped_omega_must_be_positive():
+    with pytest.raises(ValueError, match="omega"):
+        CriticallyDamped(0.0)
+
+
+def _hip_motion(robot, t):
+    """A standing pose whose left hip pitch and base pitch swing (Pinocchio q)."""
+    import pinocchio as pin
+
+    m = robot.pin_model
+    q = pin.neutral(m)
+    q[2] = 0.8
+    q[robot.pin_idx_q[robot.joint_names.index("left_hip_pitch")]] += 0.3 * math.sin(9.4 * t)
+    rot = pin.rpy.rpyToMatrix(0.0, 0.1 * math.sin(3.0 * t), 0.0)
+    q[3:7] = pin.Quaternion(rot).coeffs()
+    return q
+
+
+def test_smooth_setpoint_offset_is_the_filtered_motion_s_angular_momentum_rate(robot):
+    """The offset of SmoothSetpoint is (e_z x dL/dt) / (m g) of its filtered motion:
+    checked against a central difference of L(q_f, v_f) (Pinocchio's centroidal momentum
+    of the filter's own configuration and velocity) over the ticks either side, and, the
+    start's transient gone, against the input motion's exact dL/dt delayed by 2 / w
+    (a central difference along the analytic trajectory), within 5 % of its range. A
+    setpoint at rest gives no offset."""
+    import pinocchio as pin
+
+    m = robot.pin_model
+    d = m.createData()
+    weight = sum(i.mass for i in m.inertias) * 9.81
+    w = 100.0
+    sm = SmoothSetpoint(robot, w)
+
+    def momentum(q, v):
+        return np.array(pin.computeCentroidalMomentum(m, d, q, v).angular)
+
+    def true_rate(t, h=1e-5):
+        def lm(s):
+            vel = pin.difference(m, _hip_motion(robot, s - 1e-6), _hip_motion(robot, s + 1e-6))
+            return momentum(_hip_motion(robot, s), vel / 2e-6)
+
+        return (lm(t + h) - lm(t - h)) / (2.0 * h)
+
+    states, offsets = [], []
+    for i in range(700):
+        offsets.append(sm.update(_hip_motion(robot, i * DT), DT).copy())
+        states.append((sm.q.copy(), sm.v.copy()))
+    worst_own, worst_delayed, span = 0.0, 0.0, 0.0
+    for i in range(300, 699):
+        dl = (momentum(*states[i + 1]) - momentum(*states[i - 1])) / (2.0 * DT)
+        own = np.array([-dl[1], dl[0]]) / weight
+        rate = true_rate(i * DT - 2.0 / w)
+        delayed = np.array([-rate[1], rate[0]]) / weight
+        worst_own = max(worst_own, float(np.abs(offsets[i] - own).max()))
+        worst_delayed = max(worst_delayed, float(np.abs(offsets[i] - delayed).max()))
+        span = max(span, float(np.abs(delayed).max()))
+    assert span > 0.05  # the motion asks for a real offset (~0.15 m)
+    assert worst_own < 0.01 * span, (worst_own, span)
+    assert worst_delayed < 0.05 * span, (worst_delayed, span)
+    still = SmoothSetpoint(robot, w)
+    q = _hip_motion(robot, 0.3)
+    for _ in range(50):
+        off = still.update(q, DT)
+    np.testing.assert_allclose(off, 0.0, atol=1e-12)
 
 
 def _foot_statics(cop, sole, force):
