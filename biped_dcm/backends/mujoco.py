@@ -61,6 +61,7 @@ from biped_dcm.backends.mujoco_phase import (
     SupportPhase,
     WeightShift,
 )
+from biped_dcm.backends.mujoco_position import SWING_HORIZONTAL_FRACTION as POSITION_SWING
 from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
@@ -132,7 +133,10 @@ class MujocoBackend:
         )
         self._true_touchdowns: list[tuple] = []
         self.phase = SupportPhase(self.gait, self.robot.sole_size)
-        self.targets = Targets(self.gait, self.phase, scenario.model.com_height, rs.swing_clearance)
+        self.targets = Targets(
+            self.gait, self.phase, scenario.model.com_height, rs.swing_clearance,
+            **({} if rs.joint_level == "torque" else {"horizontal_fraction": POSITION_SWING}),
+        )  # fmt: skip
         self.ik = WholeBodyIK(self.robot)
         self.wbc = WholeBodyController(
             self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,

@@ -94,6 +94,16 @@ OFFSET_MAX = 0.1
 COP_MARGIN = 0.02
 #: How far inside its sole each sole's share of a double-support CoP stays [m].
 SOLE_MARGIN = 0.01
+#: Share of the swing time in which the swing sole moves horizontally on this joint
+#: level (:class:`~biped_dcm.backends.mujoco_targets.Targets`; the torque level's is
+#: 0.85). The horizontal spline starts at its largest acceleration, ``6 d / T^2``, and
+#: the stiff servos make the swing leg follow it: at 0.85 the fast walk's 0.3 m swings
+#: start at 10 m/s^2, and the reaction's yaw moment turned the stance sole by ~18 mrad
+#: each step (the kinematic-inertial estimate drifting 2.5 mm a step, the ZMP-CoP error
+#: 29 mm RMS); 0.95 lowers that to 8 m/s^2 and still lets the sole come down over its
+#: footprint (1.0 dragged landing soles 8-10 mm; 0.9 walked the fast walk at 12.1 mm DCM
+#: error RMS, 0.95 at 7.2 mm).
+SWING_HORIZONTAL_FRACTION = 0.95
 _NO_ZMP = np.full(2, np.nan)
 
 

@@ -57,6 +57,8 @@ class Targets:
         phase: the support phase (where the feet landed).
         com_height: the plan's COM height [m].
         swing_clearance: the swing sole's height at mid-swing [m].
+        horizontal_fraction: share of the swing time in which the swing sole moves
+            horizontally (:class:`~biped_dcm.swing.SwingTrajectory`).
     """
 
     def __init__(
@@ -65,11 +67,13 @@ class Targets:
         phase: SupportPhase,
         com_height: float,
         swing_clearance: float,
+        horizontal_fraction: float = SWING_HORIZONTAL_FRACTION,
     ) -> None:
         self.gait = gait
         self.phase = phase
         self.com_height = com_height
         self.swing_clearance = swing_clearance
+        self.horizontal_fraction = horizontal_fraction
         self._swing: SwingTrajectory | None = None
         self._swing_step = -1
 
@@ -122,7 +126,7 @@ class Targets:
                 step.t_liftoff,
                 step.t_touchdown - step.t_liftoff,
                 self.swing_clearance,
-                horizontal_fraction=SWING_HORIZONTAL_FRACTION,
+                horizontal_fraction=self.horizontal_fraction,
             )
             self._swing_step = step.index
         sample = self._swing.sample(t)
