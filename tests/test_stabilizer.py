@@ -366,11 +366,13 @@ def test_ankle_torques_agree_with_mujoco_in_a_bent_pose(robot):
 
 def test_position_joint_level_walks_the_section4_gait(tmp_path):
     """End to end on the robot, ``joint_level = "position"`` (the section-4 walk under the
-    end-of-step controller, scenarios/walk_section4_end_of_step_position.toml): it walks
-    and meets the position level's acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20
-    mm, touch-down error <= 15 mm; the scenario's [expect]), every step ends with the true
-    DCM within 5 mm of the plan (measured: at most 1.0 mm), the results carry the
-    resolved ``[robot]`` table and the servos stay inside their force range."""
+    end-of-step controller, scenarios/walk_section4_end_of_step_position.toml), closed on
+    the default kinematic-inertial estimate: it walks and meets the position level's
+    acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20 mm, touch-down error <= 15 mm;
+    the scenario's [expect]), every step ends with the true DCM within 10 mm of the plan
+    (measured: at most 4.6 mm; on MuJoCo's state it was 1.0 mm), the results carry the
+    resolved ``[robot]`` table, the estimator is the default one and the servos stay
+    inside their force range."""
     import json
 
     from biped_dcm.cli import main
@@ -380,12 +382,13 @@ def test_position_joint_level_walks_the_section4_gait(tmp_path):
     assert main(["run", str(path), "--out", str(out), "--no-rrd", "--quiet"]) == 0
     r = json.loads((out / "walk_section4_end_of_step_position.json").read_text())
     assert r["robot"]["joint_level"] == "position"
+    assert r["sensing"]["estimator"] == "kinematic_inertial"
     assert not r["fell"] and r["passed"], r["failures"]
     m = r["metrics"]
     assert m["dcm_error_rms"] <= 0.015 and m["zmp_cop_rms"] <= 0.020
     assert m["touchdown_error_max"] <= 0.015
     errors = [s["dcm_end_error"] for s in r["steps"]]
-    assert len(errors) == 5 and all(e is not None and e < 0.005 for e in errors), errors
+    assert len(errors) == 5 and all(e is not None and e < 0.010 for e in errors), errors
     assert m["torque_limit_ratio_max"] <= 1.0 + 1e-9
 
 
