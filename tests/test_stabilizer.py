@@ -190,6 +190,7 @@ def test_critically_damped_against_fine_integration_of_the_ode():
     x = np.zeros(2)
     xd = np.zeros(2)
     e, v = np.zeros(2), np.zeros(2)
+    u_prev = np.zeros(2)
     sub = 100
     h = DT / sub
 
@@ -198,7 +199,7 @@ def test_critically_damped_against_fine_integration_of_the_ode():
 
     for i in range(300):
         u = np.array([math.sin(9.0 * i * DT), 0.2 * math.cos(4.0 * i * DT)])
-        e = x - u if i == 0 else e + (u_prev - u)  # the filter's state, re-based on u
+        e = e + (u_prev - u)  # the filter's state x - u, re-based on the new input
         xd_start = xd.copy()
         for _ in range(sub):  # classical RK4
             k1 = rate(x, xd, u)
