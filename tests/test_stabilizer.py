@@ -409,3 +409,62 @@ def test_results_robot_object_is_the_resolved_robot_table_and_null_on_the_point_
     robot = load_scenario(ROOT / "scenarios" / "walk_section4_tracking.toml").robot
     assert robot.joint_level == "torque"
     assert set(dataclasses.asdict(robot)) >= {"joint_level", "kp", "kd", "stance_width"}
+
+
+def test_position_level_stance_ankle_servos_deliver_the_asked_torques(tmp_path):
+    """The ankle torque control through MuJoCo's servos: on MuJoCo's state (the estimate
+    is the truth at the tick's start, no latency), in the weight shift's last tick (both
+    soles) and the run's first (the right sole alone), each stance ankle's actuator
+    force over the step (MuJoCo's own PD law, ``kp (ctrl - q) - kv q'``) is the torque
+    the level asked of it; on the kinematic-inertial estimate the angle is carried over
+    the sensors' latency."""
+    import dataclasses
+
+    from biped_dcm.backends.mujoco import MujocoBackend, reading_age
+    from biped_dcm.backends.mujoco_phase import DOUBLE_SUPPORT
+    from biped_dcm.loop import build_plan
+    from biped_dcm.pushes import TickPush
+    from biped_dcm.scenario import load_scenario
+
+    src = (ROOT / "scenarios" / "walk_section4_tracking_position.toml").read_text()
+    path = tmp_path / "truth.toml"
+    path.write_text(src + '\n[sensing]\nestimator = "ground_truth"\n')
+    sc = load_scenario(path)
+    assert reading_age(sc.sensing, 0.001) == 0.0
+    ki = dataclasses.replace(sc.sensing, estimator="kinematic_inertial", latency=0.003)
+    assert reading_age(ki, 0.001) == pytest.approx(0.003)
+    backend = MujocoBackend(sc, build_plan(sc))
+    level = backend.joint_level
+    assert level.latency == 0.0
+    asked = {}
+    torques = level.ankles.torques
+
+    def spy(q, soles):
+        out = torques(q, soles)
+        asked.update({side: tau.copy() for side, tau in out.items()})
+        return out
+
+    level.ankles.torques = spy
+    force = backend.data.actuator_force
+    limit = backend.model.actuator_forcerange[:, 1]
+
+    def check(stance):
+        assert set(asked) == set(stance)
+        for side, tau in asked.items():
+            i = level._ankle_act[side]
+            assert np.all(np.abs(tau) < limit[i])  # not clipped by the motors
+            np.testing.assert_allclose(force[i], tau, rtol=1e-9, atol=1e-9)
+        assert max(float(np.abs(tau).max()) for tau in asked.values()) > 1.0  # [N m]
+
+    # The weight shift's last tick was run by the constructor: redo one like it.
+    est = backend.estimator.update(0.0, backend.sensors)
+    ahead = np.array([0.03, 0.01])  # a CoP away from the ankles: torques of newton-metres
+    backend._tick(est.cop[:2] + ahead, None, est, DOUBLE_SUPPORT, judged=False)
+    check(("left", "right"))
+    asked.clear()
+    est = backend.observe()
+    stance = backend.phase.current.stance
+    assert stance == ("right",)
+    sole = backend.phase.landed["right"].translation[:2]
+    backend.advance(sole + ahead, TickPush(np.zeros(2), ()))
+    check(stance)

@@ -26,6 +26,9 @@ joints, base, COM and the sensed sole loads; never MuJoCo's state):
   differ by ``dz`` of :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by
   ``dz/2``).
 
+The swing sole moves horizontally over :data:`SWING_HORIZONTAL_FRACTION` of the swing
+time (the backend gives it to its :class:`~biped_dcm.backends.mujoco_targets.Targets`).
+
 Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
 sends each servo ``q_set = q_ref + (tau_static + kv v_ref) / kp`` (the static torques of
 :class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity), except

@@ -5,10 +5,10 @@ With stiff servos holding every joint, the ground reaction is whatever the comma
 motion demands. The position joint level (:mod:`biped_dcm.backends.mujoco_position`)
 therefore realises the ZMP command two ways, and these are their laws:
 
-- :class:`ComReference` (COM admittance, double support): with both soles on the ground
-  the legs form a closed chain and the COM moves only as the joints move it, so the COM
-  reference moves as the linear inverted pendulum driven by the commanded ZMP,
-  ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
+- :class:`ComReference` (the IK's COM target; COM admittance in double support): with
+  both soles on the ground the legs form a closed chain and the COM moves only as the
+  joints move it, so the COM reference moves as the linear inverted pendulum driven by
+  the commanded ZMP, ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
   ``p = p_cmd - k_zmp (p_meas - p_cmd)``: a CoP that lands ahead of the command
   accelerates the COM forward, which moves the realised ZMP back
   (``p_realised = c - c''/w^2``). Integrated exactly over each tick, and pulled
@@ -21,6 +21,9 @@ therefore realises the ZMP command two ways, and these are their laws:
   an admittance on the error of the difference of their vertical loads, so that a sole
   that carries less than its share (a late touch-down, a millimetre of height error) is
   lowered until it does. The asked split is :func:`load_share` of the commanded ZMP.
+- :class:`CriticallyDamped`: a second-order filter whose velocity and acceleration
+  are the smooth derivatives of a setpoint that carries the estimate's noise (the
+  multibody offset of the position level is taken from them).
 
 :class:`ForceDifference` integrates :class:`LeakyAdmittance`:
 ``x' = gain * error - x / leak``, clamped to ``+-limit``, integrated exactly for an
