@@ -411,6 +411,39 @@ def test_results_robot_object_is_the_resolved_robot_table_and_null_on_the_point_
     assert set(dataclasses.asdict(robot)) >= {"joint_level", "kp", "kd", "stance_width"}
 
 
+def test_smooth_setpoint_keeps_its_error_over_a_flagged_jump(robot):
+    """A setpoint re-framed at tick 200 (the base shifted by millimetres, a hip by 10
+    mrad, as an IK re-solve at a contact switch does): on a pose at rest, flagged as a
+    jump, the offset stays zero and the filtered pose moves with the jump; not flagged,
+    the filter follows the jump and the offset spikes (over 0.1 m). On the moving
+    setpoint, flagged, the offsets stay within 1/20 of that spike of the unshifted
+    motion's (the flagged tick's own motion is the only thing lost)."""
+    shift = np.zeros(robot.pin_model.nq)
+    shift[:3] = (0.005, -0.003, 0.0)
+    shift[robot.pin_idx_q[robot.joint_names.index("right_hip_pitch")]] = 0.01
+
+    def run(motion, mode):
+        sm = SmoothSetpoint(robot, 100.0)
+        out = []
+        for i in range(260):
+            q = motion(i * DT)
+            if mode != "none" and i >= 200:
+                q += shift
+            out.append(sm.update(q, DT, jump=(mode == "flagged" and i == 200)).copy())
+        return np.array(out), sm
+
+    def still(t):
+        return _hip_motion(robot, 0.1)
+
+    rest, sm = run(still, "flagged")
+    np.testing.assert_allclose(rest, 0.0, atol=1e-12)
+    np.testing.assert_allclose(sm.q, still(0.0) + shift, atol=1e-12)
+    spike = np.abs(run(still, "unflagged")[0]).max()
+    assert spike > 0.1
+    moving = {mode: run(lambda t: _hip_motion(robot, t), mode)[0] for mode in ("none", "flagged")}
+    assert np.abs(moving["flagged"] - moving["none"]).max() < 0.05 * spike
+
+
 def test_position_level_stance_ankle_servos_deliver_the_asked_torques(tmp_path):
     """The ankle torque control through MuJoCo's servos: on MuJoCo's state (the estimate
     is the truth at the tick's start, no latency), in the weight shift's last tick (both

@@ -169,6 +169,7 @@ class PositionServos:
         self.com: ComReference | None = None  # made at the first tick
         self.force_difference = ForceDifference()
         self._com_lag = np.zeros(2)  # the COM feedback's low-passed error
+        self._last_stance: tuple[str, ...] | None = None
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -254,6 +255,11 @@ class PositionServos:
         ctrl = np.clip(ctrl, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
-        offset = self.smooth.update(q_ref, self.dt)
+        # A contact switch re-frames the IK (limb 1 changes, a landed sole's pose is
+        # taken): the setpoint jumps by millimetres without moving, and the filter must
+        # not turn that into an acceleration (the backend holds v_ref over it likewise).
+        jump = self._last_stance is not None and stance != self._last_stance
+        self._last_stance = stance
+        offset = self.smooth.update(q_ref, self.dt, jump)
         self._offset = np.clip(offset, -OFFSET_MAX, OFFSET_MAX)
         return JointCommand(ctrl, self._tau, self._cop_asked.copy())

@@ -97,14 +97,19 @@ class SmoothSetpoint:
         self.a = np.zeros(self.model.nv)
         self.ldot = np.zeros(3)
 
-    def update(self, q_ref: np.ndarray, dt: float) -> np.ndarray:
+    def update(self, q_ref: np.ndarray, dt: float, jump: bool = False) -> np.ndarray:
         """Advance by ``dt`` towards the setpoint ``q_ref``; returns the offset (2,) [m]
         of the filtered motion (world frame). :attr:`q`, :attr:`v`, :attr:`a` hold the
-        filtered configuration, velocity and (mean over the tick) acceleration."""
+        filtered configuration, velocity and (mean over the tick) acceleration.
+        ``jump``: the setpoint jumped without moving (a contact switch re-frames the IK
+        by millimetres): the filter keeps its error to the setpoint instead of
+        following the jump."""
         if self.q is None:
             self.q = q_ref.copy()
-        e = pin.difference(self.model, q_ref, self.q)
+            self._e = np.zeros(self.model.nv)
+        e = self._e if jump else pin.difference(self.model, q_ref, self.q)
         e, self.v, self.a = self.law.step(e, self.v, dt)
+        self._e = e
         self.q = pin.integrate(self.model, q_ref, e)
         pin.computeCentroidalMomentumTimeVariation(self.model, self.data, self.q, self.v, self.a)
         self.ldot[:] = np.asarray(self.data.dhg.angular)
