@@ -371,7 +371,7 @@ def test_position_joint_level_walks_the_section4_gait(tmp_path):
     the default kinematic-inertial estimate: it walks and meets the position level's
     acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20 mm, touch-down error <= 15 mm;
     the scenario's [expect]), every step ends with the true DCM within 10 mm of the plan
-    (measured: at most 4.6 mm; on MuJoCo's state it was 1.0 mm), the results carry the
+    (measured: at most 4.4 mm; on MuJoCo's state it was 1.0 mm), the results carry the
     resolved ``[robot]`` table, the estimator is the default one and the servos stay
     inside their force range."""
     import json

@@ -9,8 +9,9 @@ joints, base, COM and the sensed sole loads; never MuJoCo's state):
 - the CoP asked of the feet: the commanded ZMP plus the multibody offset of the
   setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.SmoothSetpoint`: from
   the setpoint through a critically damped filter at :data:`SMOOTH_OMEGA`, at most
-  :data:`OFFSET_MAX` per axis), kept :data:`COP_MARGIN` inside the support polygon of
-  the stance soles; its LIP ZMP is that CoP minus the offset;
+  :data:`OFFSET_MAX` per axis; over a contact switch the filter keeps its error to the
+  setpoint), kept :data:`COP_MARGIN` inside the support polygon of the stance soles;
+  its LIP ZMP is that CoP minus the offset;
 - the IK's COM target, in every phase: the reference of
   :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP driven by the LIP ZMP,
   made from the estimate at the first tick and pulled towards it at :data:`COM_PULL`;
