@@ -106,7 +106,8 @@ SOLE_MARGIN = 0.01
 #: each step (the kinematic-inertial estimate drifting 2.5 mm a step, the ZMP-CoP error
 #: 29 mm RMS); 0.95 lowers that to 8 m/s^2 and still lets the sole come down over its
 #: footprint (1.0 dragged landing soles 8-10 mm; 0.9 walked the fast walk at 12.1 mm DCM
-#: error RMS, 0.95 at 7.2 mm).
+#: error RMS, 0.95 at 7.2 mm, both before the offset filter's hold over contact
+#: switches; with it 8.9 mm).
 SWING_HORIZONTAL_FRACTION = 0.95
 _NO_ZMP = np.full(2, np.nan)
 

@@ -38,6 +38,7 @@ import pinocchio as pin
 
 from biped_dcm.lip import GRAVITY
 from biped_dcm.robot.model import SIDES, RobotModel
+from biped_dcm.robot.stabilizer import CriticallyDamped
 
 
 class StaticTorques:
@@ -86,8 +87,6 @@ class SmoothSetpoint:
     """
 
     def __init__(self, robot: RobotModel, omega: float) -> None:
-        from biped_dcm.robot.stabilizer import CriticallyDamped
-
         self.model = robot.pin_model
         self.data = self.model.createData()
         self.law = CriticallyDamped(omega)
