@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_dcm.robot.reference_dynamics import AnkleTorques
+from biped_dcm.robot.reference_dynamics import AnkleTorques, SmoothSetpoint
 from biped_dcm.robot.stabilizer import (
     ComReference,
+    CriticallyDamped,
     ForceDifference,
     ForceDifferenceGains,
     LeakyAdmittance,
@@ -164,6 +165,143 @@ def test_split_cop_keeps_each_sole_cop_inside_its_sole():
     np.testing.assert_allclose(cop_b, [0.0, -0.2])
 
 
+def test_critically_damped_step_response_is_the_closed_form():
+    """From rest at 0 towards a held input u: x(t) = u (1 - (1 + w t) exp(-w t)) and
+    x'(t) = u w^2 t exp(-w t), at every tick to rounding; the acceleration returned is
+    the tick's mean, (x'(t) - x'(t - dt)) / dt."""
+    w, u = 80.0, 0.3
+    law = CriticallyDamped(w)
+    e, v = np.array([-u]), np.zeros(1)
+    for i in range(1, 201):
+        v_before = v.copy()
+        e, v, a = law.step(e, v, DT)
+        t = i * DT
+        assert u + e[0] == pytest.approx(u * (1.0 - (1.0 + w * t) * math.exp(-w * t)), rel=1e-12)
+        assert v[0] == pytest.approx(u * w * w * t * math.exp(-w * t), rel=1e-12)
+        assert a[0] == pytest.approx((v[0] - v_before[0]) / DT, rel=1e-12)
+
+
+def test_critically_damped_against_fine_integration_of_the_ode():
+    """x'' = w^2 (u - x) - 2 w x' with u a sinusoid held over each tick (the setpoint's
+    staircase): the exact step agrees with a fine Runge-Kutta integration, position and
+    velocity, and the mean accelerations with the fine integration's velocity changes."""
+    w = 100.0
+    law = CriticallyDamped(w)
+    x = np.zeros(2)
+    xd = np.zeros(2)
+    e, v = np.zeros(2), np.zeros(2)
+    u_prev = np.zeros(2)
+    sub = 100
+    h = DT / sub
+
+    def rate(x, xd, u):
+        return xd, w * w * (u - x) - 2.0 * w * xd
+
+    for i in range(300):
+        u = np.array([math.sin(9.0 * i * DT), 0.2 * math.cos(4.0 * i * DT)])
+        e = e + (u_prev - u)  # the filter's state x - u, re-based on the new input
+        xd_start = xd.copy()
+        for _ in range(sub):  # classical RK4
+            k1 = rate(x, xd, u)
+            k2 = rate(x + 0.5 * h * k1[0], xd + 0.5 * h * k1[1], u)
+            k3 = rate(x + 0.5 * h * k2[0], xd + 0.5 * h * k2[1], u)
+            k4 = rate(x + h * k3[0], xd + h * k3[1], u)
+            x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            xd = xd + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        e, v, a = law.step(e, v, DT)
+        np.testing.assert_allclose(u + e, x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(v, xd, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(a, (xd - xd_start) / DT, rtol=1e-7, atol=1e-7)
+        u_prev = u
+
+
+def test_critically_damped_acceleration_is_the_input_s_delayed_by_two_over_w():
+    """A slow sinusoid through the filter: its acceleration is the input's acceleration
+    delayed by the filter's group delay 2 / w, within 2 % of the amplitude (the
+    staircase of a 1 kHz input adds no ripple to the tick's mean acceleration)."""
+    w, f = 100.0, 1.5
+    k = 2.0 * math.pi * f
+    law = CriticallyDamped(w)
+    e, v = np.zeros(1), np.zeros(1)
+    x = 0.0
+    worst = 0.0
+    for i in range(1500):
+        u = math.sin(k * i * DT)
+        e = np.array([x - u])
+        e, v, a = law.step(e, v, DT)
+        x = u + e[0]
+        if i > 300:  # the start's transient gone
+            delayed = -k * k * math.sin(k * (i * DT - 2.0 / w))
+            worst = max(worst, abs(a[0] - delayed))
+    assert worst < 0.02 * k * k, worst
+
+
+def test_critically_damped_omega_must_be_positive():
+    with pytest.raises(ValueError, match="omega"):
+        CriticallyDamped(0.0)
+
+
+def _hip_motion(robot, t):
+    """A standing pose whose left hip pitch and base pitch swing (Pinocchio q)."""
+    import pinocchio as pin
+
+    m = robot.pin_model
+    q = pin.neutral(m)
+    q[2] = 0.8
+    q[robot.pin_idx_q[robot.joint_names.index("left_hip_pitch")]] += 0.3 * math.sin(9.4 * t)
+    rot = pin.rpy.rpyToMatrix(0.0, 0.1 * math.sin(3.0 * t), 0.0)
+    q[3:7] = pin.Quaternion(rot).coeffs()
+    return q
+
+
+def test_smooth_setpoint_offset_is_the_filtered_motion_s_angular_momentum_rate(robot):
+    """The offset of SmoothSetpoint is (e_z x dL/dt) / (m g) of its filtered motion:
+    checked against a central difference of L(q_f, v_f) (Pinocchio's centroidal momentum
+    of the filter's own configuration and velocity) over the ticks either side, and, the
+    start's transient gone, against the input motion's exact dL/dt delayed by 2 / w
+    (a central difference along the analytic trajectory), within 5 % of its range. A
+    setpoint at rest gives no offset."""
+    import pinocchio as pin
+
+    m = robot.pin_model
+    d = m.createData()
+    weight = sum(i.mass for i in m.inertias) * 9.81
+    w = 100.0
+    sm = SmoothSetpoint(robot, w)
+
+    def momentum(q, v):
+        return np.array(pin.computeCentroidalMomentum(m, d, q, v).angular)
+
+    def true_rate(t, h=1e-5):
+        def lm(s):
+            vel = pin.difference(m, _hip_motion(robot, s - 1e-6), _hip_motion(robot, s + 1e-6))
+            return momentum(_hip_motion(robot, s), vel / 2e-6)
+
+        return (lm(t + h) - lm(t - h)) / (2.0 * h)
+
+    states, offsets = [], []
+    for i in range(700):
+        offsets.append(sm.update(_hip_motion(robot, i * DT), DT).copy())
+        states.append((sm.q.copy(), sm.v.copy()))
+    worst_own, worst_delayed, span = 0.0, 0.0, 0.0
+    for i in range(300, 699):
+        dl = (momentum(*states[i + 1]) - momentum(*states[i - 1])) / (2.0 * DT)
+        own = np.array([-dl[1], dl[0]]) / weight
+        rate = true_rate(i * DT - 2.0 / w)
+        delayed = np.array([-rate[1], rate[0]]) / weight
+        worst_own = max(worst_own, float(np.abs(offsets[i] - own).max()))
+        worst_delayed = max(worst_delayed, float(np.abs(offsets[i] - delayed).max()))
+        span = max(span, float(np.abs(delayed).max()))
+    assert span > 0.05  # the motion asks for a real offset (~0.15 m)
+    assert worst_own < 0.01 * span, (worst_own, span)
+    assert worst_delayed < 0.05 * span, (worst_delayed, span)
+    still = SmoothSetpoint(robot, w)
+    q = _hip_motion(robot, 0.3)
+    for _ in range(50):
+        off = still.update(q, DT)
+    np.testing.assert_allclose(off, 0.0, atol=1e-12)
+
+
 def _foot_statics(cop, sole, force):
     """The ankle torques (pitch about +y, roll about +x) that hold a foot standing level
     with its ankle straight above the sole centre, by hand from the MJCF: the ground force
@@ -229,11 +367,13 @@ def test_ankle_torques_agree_with_mujoco_in_a_bent_pose(robot):
 
 def test_position_joint_level_walks_the_section4_gait(tmp_path):
     """End to end on the robot, ``joint_level = "position"`` (the section-4 walk under the
-    end-of-step controller, scenarios/walk_section4_end_of_step_position.toml): it walks
-    and meets the position level's acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20
-    mm, touch-down error <= 15 mm; the scenario's [expect]), every step ends with the true
-    DCM within 5 mm of the plan (measured: at most 1.0 mm), the results carry the
-    resolved ``[robot]`` table and the servos stay inside their force range."""
+    end-of-step controller, scenarios/walk_section4_end_of_step_position.toml), closed on
+    the default kinematic-inertial estimate: it walks and meets the position level's
+    acceptance (DCM error RMS <= 15 mm, ZMP-CoP RMS <= 20 mm, touch-down error <= 15 mm;
+    the scenario's [expect]), every step ends with the true DCM within 10 mm of the plan
+    (measured: at most 4.4 mm; on MuJoCo's state it was 1.0 mm), the results carry the
+    resolved ``[robot]`` table, the estimator is the default one and the servos stay
+    inside their force range."""
     import json
 
     from biped_dcm.cli import main
@@ -243,12 +383,13 @@ def test_position_joint_level_walks_the_section4_gait(tmp_path):
     assert main(["run", str(path), "--out", str(out), "--no-rrd", "--quiet"]) == 0
     r = json.loads((out / "walk_section4_end_of_step_position.json").read_text())
     assert r["robot"]["joint_level"] == "position"
+    assert r["sensing"]["estimator"] == "kinematic_inertial"
     assert not r["fell"] and r["passed"], r["failures"]
     m = r["metrics"]
     assert m["dcm_error_rms"] <= 0.015 and m["zmp_cop_rms"] <= 0.020
     assert m["touchdown_error_max"] <= 0.015
     errors = [s["dcm_end_error"] for s in r["steps"]]
-    assert len(errors) == 5 and all(e is not None and e < 0.005 for e in errors), errors
+    assert len(errors) == 5 and all(e is not None and e < 0.010 for e in errors), errors
     assert m["torque_limit_ratio_max"] <= 1.0 + 1e-9
 
 
@@ -268,3 +409,95 @@ def test_results_robot_object_is_the_resolved_robot_table_and_null_on_the_point_
     robot = load_scenario(ROOT / "scenarios" / "walk_section4_tracking.toml").robot
     assert robot.joint_level == "torque"
     assert set(dataclasses.asdict(robot)) >= {"joint_level", "kp", "kd", "stance_width"}
+
+
+def test_smooth_setpoint_keeps_its_error_over_a_flagged_jump(robot):
+    """A setpoint re-framed at tick 200 (the base shifted by millimetres, a hip by 10
+    mrad, as an IK re-solve at a contact switch does): on a pose at rest, flagged as a
+    jump, the offset stays zero and the filtered pose moves with the jump; not flagged,
+    the filter follows the jump and the offset spikes (over 0.1 m). On the moving
+    setpoint, flagged, the offsets stay within 1/20 of that spike of the unshifted
+    motion's (the flagged tick's own motion is the only thing lost)."""
+    shift = np.zeros(robot.pin_model.nq)
+    shift[:3] = (0.005, -0.003, 0.0)
+    shift[robot.pin_idx_q[robot.joint_names.index("right_hip_pitch")]] = 0.01
+
+    def run(motion, mode):
+        sm = SmoothSetpoint(robot, 100.0)
+        out = []
+        for i in range(260):
+            q = motion(i * DT)
+            if mode != "none" and i >= 200:
+                q += shift
+            out.append(sm.update(q, DT, jump=(mode == "flagged" and i == 200)).copy())
+        return np.array(out), sm
+
+    def still(t):
+        return _hip_motion(robot, 0.1)
+
+    rest, sm = run(still, "flagged")
+    np.testing.assert_allclose(rest, 0.0, atol=1e-12)
+    np.testing.assert_allclose(sm.q, still(0.0) + shift, atol=1e-12)
+    spike = np.abs(run(still, "unflagged")[0]).max()
+    assert spike > 0.1
+    moving = {mode: run(lambda t: _hip_motion(robot, t), mode)[0] for mode in ("none", "flagged")}
+    assert np.abs(moving["flagged"] - moving["none"]).max() < 0.05 * spike
+
+
+def test_position_level_stance_ankle_servos_deliver_the_asked_torques(tmp_path):
+    """The ankle torque control through MuJoCo's servos: on MuJoCo's state (the estimate
+    is the truth at the tick's start, no latency), in the weight shift's last tick (both
+    soles) and the run's first (the right sole alone), each stance ankle's actuator
+    force over the step (MuJoCo's own PD law, ``kp (ctrl - q) - kv q'``) is the torque
+    the level asked of it; on the kinematic-inertial estimate the angle is carried over
+    the sensors' latency."""
+    import dataclasses
+
+    from biped_dcm.backends.mujoco import MujocoBackend, reading_age
+    from biped_dcm.backends.mujoco_phase import DOUBLE_SUPPORT
+    from biped_dcm.loop import build_plan
+    from biped_dcm.pushes import TickPush
+    from biped_dcm.scenario import load_scenario
+
+    src = (ROOT / "scenarios" / "walk_section4_tracking_position.toml").read_text()
+    path = tmp_path / "truth.toml"
+    path.write_text(src + '\n[sensing]\nestimator = "ground_truth"\n')
+    sc = load_scenario(path)
+    assert reading_age(sc.sensing, 0.001) == 0.0
+    ki = dataclasses.replace(sc.sensing, estimator="kinematic_inertial", latency=0.003)
+    assert reading_age(ki, 0.001) == pytest.approx(0.003)
+    backend = MujocoBackend(sc, build_plan(sc))
+    level = backend.joint_level
+    assert level.latency == 0.0
+    asked = {}
+    torques = level.ankles.torques
+
+    def spy(q, soles):
+        out = torques(q, soles)
+        asked.update({side: tau.copy() for side, tau in out.items()})
+        return out
+
+    level.ankles.torques = spy
+    force = backend.data.actuator_force
+    limit = backend.model.actuator_forcerange[:, 1]
+
+    def check(stance):
+        assert set(asked) == set(stance)
+        for side, tau in asked.items():
+            i = level._ankle_act[side]
+            assert np.all(np.abs(tau) < limit[i])  # not clipped by the motors
+            np.testing.assert_allclose(force[i], tau, rtol=1e-9, atol=1e-9)
+        assert max(float(np.abs(tau).max()) for tau in asked.values()) > 1.0  # [N m]
+
+    # The weight shift's last tick was run by the constructor: redo one like it.
+    est = backend.estimator.update(0.0, backend.sensors)
+    ahead = np.array([0.03, 0.01])  # a CoP away from the ankles: torques of newton-metres
+    backend._tick(est.cop[:2] + ahead, None, est, DOUBLE_SUPPORT, judged=False)
+    check(("left", "right"))
+    asked.clear()
+    est = backend.observe()
+    stance = backend.phase.current.stance
+    assert stance == ("right",)
+    sole = backend.phase.landed["right"].translation[:2]
+    backend.advance(sole + ahead, TickPush(np.zeros(2), ()))
+    check(stance)

@@ -61,6 +61,7 @@ from biped_dcm.backends.mujoco_phase import (
     SupportPhase,
     WeightShift,
 )
+from biped_dcm.backends.mujoco_position import SWING_HORIZONTAL_FRACTION as POSITION_SWING
 from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
@@ -85,6 +86,15 @@ __all__ = [
     "MujocoBackend",
     "push_bodies",
 ]
+
+
+def reading_age(sensing, dt: float) -> float:
+    """How old the joint readings of the estimate are [s]: the sensors' latency on the
+    kinematic-inertial estimator, none on MuJoCo's state."""
+    if sensing.estimator == "ground_truth":
+        return 0.0
+    return sensing.latency_ticks(dt) * dt
+
 
 DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 
@@ -123,7 +133,10 @@ class MujocoBackend:
         )
         self._true_touchdowns: list[tuple] = []
         self.phase = SupportPhase(self.gait, self.robot.sole_size)
-        self.targets = Targets(self.gait, self.phase, scenario.model.com_height, rs.swing_clearance)
+        self.targets = Targets(
+            self.gait, self.phase, scenario.model.com_height, rs.swing_clearance,
+            **({} if rs.joint_level == "torque" else {"horizontal_fraction": POSITION_SWING}),
+        )  # fmt: skip
         self.ik = WholeBodyIK(self.robot)
         self.wbc = WholeBodyController(
             self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,
@@ -132,8 +145,11 @@ class MujocoBackend:
         self.joint_level: JointLevel = (
             TorqueQP(self.wbc)
             if rs.joint_level == "torque"
-            else PositionServos(m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase)
-        )
+            else PositionServos(
+                m, d, self.robot, self.omega, self.dt, self.sole_half, self.phase,
+                latency=reading_age(scenario.sensing, self.dt),
+            )
+        )  # fmt: skip
         self.judge = PhysicalJudge(m, self.sole_site, self.sole_half, self.dt)
         self.falls = FallCriteria(m)
         self.metrics = RunMetrics()

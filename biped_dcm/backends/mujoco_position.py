@@ -6,28 +6,36 @@ command (the laws in :mod:`biped_dcm.robot.stabilizer` and
 Each tick, before the IK (:meth:`PositionServos.targets`), from the estimate only (the
 joints, base, COM and the sensed sole loads; never MuJoCo's state):
 
-- the CoP asked of the feet: the commanded ZMP plus the multibody offset of the last
-  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.MultibodyOffset`, at most
-  :data:`OFFSET_MAX` per axis), kept :data:`COP_MARGIN` inside the support polygon of the
-  stance soles; its LIP ZMP is that CoP minus the offset;
-- one sole on the ground: that sole's CoP is the asked one, and the IK's COM target is
-  the estimated COM (as on the torque level): the COM is moved by the CoP the stance
-  ankle realises, not by the joints;
-- both soles on the ground: the legs form a closed chain, so the COM is moved by the
-  joints: the IK's COM target is the reference of
-  :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP driven by the LIP ZMP, with
-  the COM admittance on the measured CoP error; restarted from the estimate at each
-  double support and pulled towards it at :data:`COM_PULL`) plus :data:`COM_FEEDBACK`
-  times the reference minus the estimated COM;
-  the asked CoP is split over the two soles (:func:`~biped_dcm.robot.stabilizer.split_cop`)
-  and the soles' setpoint heights differ by ``dz`` of
-  :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by ``dz/2``).
+- the CoP asked of the feet: the commanded ZMP plus the multibody offset of the
+  setpoint motion (:class:`~biped_dcm.robot.reference_dynamics.SmoothSetpoint`: from
+  the setpoint through a critically damped filter at :data:`SMOOTH_OMEGA`, at most
+  :data:`OFFSET_MAX` per axis; over a contact switch the filter keeps its error to the
+  setpoint), kept :data:`COP_MARGIN` inside the support polygon of the stance soles;
+  its LIP ZMP is that CoP minus the offset;
+- the IK's COM target, in every phase: the reference of
+  :class:`~biped_dcm.robot.stabilizer.ComReference` (the LIP driven by the LIP ZMP,
+  made from the estimate at the first tick and pulled towards it at :data:`COM_PULL`;
+  in double support with the COM admittance on the measured CoP error) plus
+  :data:`COM_FEEDBACK` times the reference minus the estimated COM, low-passed over
+  :data:`COM_FEEDBACK_TAU`. The estimate enters the setpoint only through that pull and
+  that filter, so that its tick-to-tick noise (0.14 mm in a walk) is not differentiated
+  into the servos' velocity feed-forward and the multibody offset;
+- one sole on the ground: that sole's CoP is the asked one (its ankle realises it, see
+  below);
+- both soles on the ground: the asked CoP is split over the two soles
+  (:func:`~biped_dcm.robot.stabilizer.split_cop`) and the soles' setpoint heights
+  differ by ``dz`` of :class:`~biped_dcm.robot.stabilizer.ForceDifference` (left up by
+  ``dz/2``).
+
+The swing sole moves horizontally over :data:`SWING_HORIZONTAL_FRACTION` of the swing
+time (the backend gives it to its :class:`~biped_dcm.backends.mujoco_targets.Targets`).
 
 Then the IK (eq. 39) turns the targets into joint angles, and :meth:`PositionServos.command`
 sends each servo ``q_set = q_ref + (tau_static + kv v_ref) / kp`` (the static torques of
 :class:`~biped_dcm.robot.reference_dynamics.StaticTorques`, the setpoint velocity), except
 the ankles of the stance soles: they get ``q_set = q + (tau_ankle + kv q') / kp`` from the
-estimated joint angle and velocity, so that the servo's force ``kp (q_set - q) - kv q'``
+estimated joint angle carried over the readings' latency (``q + latency q'``) and the
+estimated velocity, so that the servo's force ``kp (q_set - q) - kv q'``
 is ``tau_ankle`` of :class:`~biped_dcm.robot.reference_dynamics.AnkleTorques`, the torque
 that puts the sole's CoP where it is asked (the sole's force taken as its share of
 ``m g`` vertically and of ``m w^2 (c - p_lip)`` horizontally). The servos are the MJCF's,
@@ -48,34 +56,60 @@ from biped_dcm.backends.mujoco_phase import SupportPhase
 from biped_dcm.backends.mujoco_targets import TickTargets
 from biped_dcm.lip import GRAVITY
 from biped_dcm.robot.model import SIDES, RobotModel
-from biped_dcm.robot.reference_dynamics import AnkleTorques, MultibodyOffset, StaticTorques
+from biped_dcm.robot.reference_dynamics import (
+    AnkleTorques,
+    SmoothSetpoint,
+    StaticTorques,
+)
 from biped_dcm.robot.stabilizer import ComReference, ForceDifference, split_cop
 from biped_dcm.robot.wbc import SwingTask
 from biped_dcm.support import SupportPolygon
 
-#: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`).
+#: COM admittance gain [-] (:class:`~biped_dcm.robot.stabilizer.ComReference`), in
+#: double support.
 COM_ADMITTANCE = 0.2
-#: Rate at which the double support's COM reference is pulled towards the estimated COM
-#: state [1/s] (:meth:`~biped_dcm.robot.stabilizer.ComReference.pull`): without it the
-#: reference, an unstable pendulum, runs away from the robot whenever one sole carries
-#: the load alone (the final double support: the COM target 60 mm off after 1 s, the
-#: barely loaded sole dragged 10 mm); 20 and 150 1/s walked about as well, 400 and more
-#: raised the end-of-step walk's DCM error to 16-20 mm RMS.
+#: Rate at which the COM reference is pulled towards the estimated COM state [1/s]
+#: (:meth:`~biped_dcm.robot.stabilizer.ComReference.pull`): the reference, an unstable
+#: pendulum, would run away from the robot. Each tick it takes ``1 - exp(-rate dt)``
+#: (5 % at 1 ms) of the estimate's tick-to-tick noise. On the kinematic-inertial
+#: estimate 20 1/s fell (tracking) and 150 1/s walked with more slip; 50 is kept.
 COM_PULL = 50.0
-#: COM position feedback in double support [-]: the IK's COM target is the reference
-#: plus this times the reference minus the estimated COM (the servos' compliance under
-#: the support exchange's load, taken out; with 0 the end-of-step section-4 walk's DCM
-#: error is 13.3 mm RMS instead of 7.2, with 2 9.3 mm).
+#: COM position feedback [-]: the IK's COM target is the reference plus this times the
+#: reference minus the estimated COM, low-passed over :data:`COM_FEEDBACK_TAU` (the
+#: servos' compliance under the load, taken out; the same gain in single and double
+#: support, so that the COM target does not jump at a contact switch). With 0 the
+#: end-of-step section-4 walk's DCM error on the estimate is 14.3 mm RMS instead of 10.
 COM_FEEDBACK = 5.0
-#: Largest multibody offset used, per axis [m]: at contact switches the IK's re-solve
-#: jolts the setpoint velocity and with it the angular momentum; beyond half a sole's
-#: length an offset is that jolt, not the motion's.
+#: Time constant of the low-pass filter on the COM feedback's error [s]: the servos'
+#: sag is slow, the estimate's noise (0.14 mm from one tick to the next in a walk)
+#: is not; the filter passes ``dt / tau`` (5 %) of a tick's noise.
+COM_FEEDBACK_TAU = 0.02
+#: Frequency of the critically damped filter the multibody offset is taken from [1/s]
+#: (:class:`~biped_dcm.robot.reference_dynamics.SmoothSetpoint`, a lag of 2 / w = 20
+#: ms): a difference quotient of the setpoint's angular momentum turned the estimate's
+#: noise into an offset jumping by 39 mm a tick; 200 1/s walked as well on the
+#: section-4 walks and worse on the fast walk and the pushes.
+SMOOTH_OMEGA = 100.0
+#: Largest multibody offset used, per axis [m] (beyond half a sole's length it asks a
+#: CoP no sole can give).
 OFFSET_MAX = 0.1
 #: How far inside the support polygon the CoP asked of the feet stays [m] (the stance
 #: ankles realise it to about a centimetre RMS: README, "The position joint level").
 COP_MARGIN = 0.02
 #: How far inside its sole each sole's share of a double-support CoP stays [m].
 SOLE_MARGIN = 0.01
+#: Share of the swing time in which the swing sole moves horizontally on this joint
+#: level (:class:`~biped_dcm.backends.mujoco_targets.Targets`; the torque level's is
+#: 0.85). The horizontal spline starts at its largest acceleration, ``6 d / T^2``, and
+#: the stiff servos make the swing leg follow it: at 0.85 the fast walk's 0.3 m swings
+#: start at 10 m/s^2, and the reaction's yaw moment turned the stance sole by ~18 mrad
+#: each step (the kinematic-inertial estimate drifting 2.5 mm a step, the ZMP-CoP error
+#: 29 mm RMS); 0.95 lowers that to 8 m/s^2 and still lets the sole come down over its
+#: footprint (1.0 dragged landing soles 8-10 mm; 0.9 walked the fast walk at 12.1 mm DCM
+#: error RMS, 0.95 at 7.2 mm, both before the offset filter's hold over contact
+#: switches; with it 8.9 mm).
+SWING_HORIZONTAL_FRACTION = 0.95
+_NO_ZMP = np.full(2, np.nan)
 
 
 class PositionServos:
@@ -89,6 +123,8 @@ class PositionServos:
         dt: the tick [s].
         sole_half: half length and width of a sole [m].
         phase: the support phase (where the soles landed: the support polygons).
+        latency: how old the estimate's joint readings are [s] (the stance ankles'
+            angle is carried over it).
     """
 
     def __init__(
@@ -100,8 +136,10 @@ class PositionServos:
         dt: float,
         sole_half: tuple[float, float],
         phase: SupportPhase,
+        latency: float = 0.0,
     ) -> None:
         self.omega = omega
+        self.latency = latency
         self.dt = dt
         self.sole_half = sole_half
         self.weight = robot.total_mass * GRAVITY
@@ -121,7 +159,7 @@ class PositionServos:
         }
         self.static = StaticTorques(robot)
         self.ankles = AnkleTorques(robot)
-        self.offset = MultibodyOffset(robot, dt)
+        self.smooth = SmoothSetpoint(robot, SMOOTH_OMEGA)
         self._offset = np.zeros(2)  # of the last tick's setpoint motion
         self._shares: dict[str, float] = {}
         self._soles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -130,8 +168,10 @@ class PositionServos:
         # The servos' torque of the step just taken (MuJoCo's actuator force, updated in
         # place by mj_step2): what the judge compares with the motor limits.
         self._tau = data.actuator_force
-        self.com: ComReference | None = None  # of the running double support
+        self.com: ComReference | None = None  # made at the first tick
         self.force_difference = ForceDifference()
+        self._com_lag = np.zeros(2)  # the COM feedback's low-passed error
+        self._last_stance: tuple[str, ...] | None = None
         self._cop_asked = np.zeros(2)
         self._landed = phase.landed
         self._polygon_of = phase.polygon_of
@@ -150,18 +190,22 @@ class PositionServos:
         cop = self._polygon(stance).clamp(cop, COP_MARGIN).zmp
         self._cop_asked[:] = cop
         p_lip = cop - self._offset
-        if len(stance) == 1:
-            self.com = None
+        if self.com is None:  # the first tick (of the weight shift): from the estimate
+            self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
+        single = len(stance) == 1
+        # The COM admittance in double support only: in single support the stance
+        # ankle realises the CoP itself.
+        self.com.update(p_lip, _NO_ZMP if single else est.cop - self._offset, dt)
+        com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt).copy()
+        self._com_lag += -math.expm1(-dt / COM_FEEDBACK_TAU) * (
+            (com_xy - est.com[:2]) - self._com_lag
+        )
+        com_xy += COM_FEEDBACK * self._com_lag
+        com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
+        if single:
             self.force_difference.relax(dt)
-            com = tgt.com  # the estimated COM at the plan's height
             split = {stance[0]: (cop, 1.0)}
         else:
-            if self.com is None:
-                self.com = ComReference(self.omega, COM_ADMITTANCE, est.com, est.com_vel)
-            self.com.update(p_lip, est.cop - self._offset, dt)
-            com_xy = self.com.pull(est.com, est.com_vel, COM_PULL, dt)
-            com_xy = com_xy + COM_FEEDBACK * (com_xy - est.com[:2])
-            com = np.array([com_xy[0], com_xy[1], tgt.com[2]])
             left_is_1 = tgt.stance == "left"
             left, right = (pos_1, pos_2) if left_is_1 else (pos_2, pos_1)
             on_left, on_right = split_cop(cop, left, right, self.sole_half, SOLE_MARGIN)
@@ -205,10 +249,19 @@ class PositionServos:
         ctrl = q_ref[self._pin_q] + ff / self._kp
         for side, tau_ankle in self.ankles.torques(est.q, self._soles).items():
             i = self._ankle_act[side]
-            servo = tau_ankle + self._kv[i] * est.v[self._pin_v[i]]
-            ctrl[i] = est.q[self._pin_q[i]] + servo / self._kp[i]
+            v_ankle = est.v[self._pin_v[i]]
+            servo = tau_ankle + self._kv[i] * v_ankle
+            # The reading is ``latency`` old; the servo acts on the joint's angle now.
+            q_now = est.q[self._pin_q[i]] + self.latency * v_ankle
+            ctrl[i] = q_now + servo / self._kp[i]
         ctrl = np.clip(ctrl, self._low, self._high)
         if not math.isfinite(float(ctrl.sum())):
             raise FloatingPointError("the joint setpoint is not finite")
-        self._offset = np.clip(self.offset.update(q_ref, v_ref), -OFFSET_MAX, OFFSET_MAX)
+        # A contact switch re-frames the IK (limb 1 changes, a landed sole's pose is
+        # taken): the setpoint jumps by millimetres without moving, and the filter must
+        # not turn that into an acceleration (the backend holds v_ref over it likewise).
+        jump = self._last_stance is not None and stance != self._last_stance
+        self._last_stance = stance
+        offset = self.smooth.update(q_ref, self.dt, jump)
+        self._offset = np.clip(offset, -OFFSET_MAX, OFFSET_MAX)
         return JointCommand(ctrl, self._tau, self._cop_asked.copy())

@@ -5,10 +5,10 @@ With stiff servos holding every joint, the ground reaction is whatever the comma
 motion demands. The position joint level (:mod:`biped_dcm.backends.mujoco_position`)
 therefore realises the ZMP command two ways, and these are their laws:
 
-- :class:`ComReference` (COM admittance, double support): with both soles on the ground
-  the legs form a closed chain and the COM moves only as the joints move it, so the COM
-  reference moves as the linear inverted pendulum driven by the commanded ZMP,
-  ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
+- :class:`ComReference` (the IK's COM target; COM admittance in double support): with
+  both soles on the ground the legs form a closed chain and the COM moves only as the
+  joints move it, so the COM reference moves as the linear inverted pendulum driven by
+  the commanded ZMP, ``c'' = w^2 (c - p)``, the ZMP shifted against the measured ZMP error,
   ``p = p_cmd - k_zmp (p_meas - p_cmd)``: a CoP that lands ahead of the command
   accelerates the COM forward, which moves the realised ZMP back
   (``p_realised = c - c''/w^2``). Integrated exactly over each tick, and pulled
@@ -21,6 +21,9 @@ therefore realises the ZMP command two ways, and these are their laws:
   an admittance on the error of the difference of their vertical loads, so that a sole
   that carries less than its share (a late touch-down, a millimetre of height error) is
   lowered until it does. The asked split is :func:`load_share` of the commanded ZMP.
+- :class:`CriticallyDamped`: a second-order filter whose velocity and acceleration
+  are the smooth derivatives of a setpoint that carries the estimate's noise (the
+  multibody offset of the position level is taken from them).
 
 :class:`ForceDifference` integrates :class:`LeakyAdmittance`:
 ``x' = gain * error - x / leak``, clamped to ``+-limit``, integrated exactly for an
@@ -191,3 +194,41 @@ def split_cop(cop, foot_a, foot_b, half: tuple[float, float], margin: float):
     cop_a = a + np.clip(rest, -reach, reach)
     cop_b = b + np.clip(rest, -reach, reach)
     return (cop_a, 1.0 - share_b), (cop_b, share_b)
+
+
+class CriticallyDamped:
+    """A critically damped second-order filter, ``x'' = w^2 (u - x) - 2 w x'``
+    (elementwise), integrated exactly for the input ``u`` held over each tick.
+
+    It follows its input with a lag of ``2 / w`` and gives the smooth velocity ``x'``
+    and acceleration ``x''`` of it: the input's tick-to-tick noise reaches the velocity
+    attenuated by about ``w dt`` and the acceleration by ``(w dt)^2``, where a
+    difference quotient would amplify it by ``1 / dt`` and ``1 / dt^2``.
+
+    The state is kept as the error ``e = x - u`` and its rate, so that a caller on a
+    manifold (a configuration with a quaternion) can give ``e`` in the tangent space at
+    ``u`` (:meth:`step`). With ``u`` held, ``e(t) = (e0 + (v0 + w e0) t) exp(-w t)`` and
+    ``e'(t) = (v0 - w (v0 + w e0) t) exp(-w t)``.
+
+    Args:
+        omega: the filter's frequency ``w`` [1/s] (> 0).
+    """
+
+    def __init__(self, omega: float) -> None:
+        if not omega > 0.0:
+            raise ValueError(f"omega must be > 0 1/s (got {omega!r})")
+        self.omega = omega
+
+    def step(self, e, v, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One tick from the error ``e = x - u`` and the rate ``v = x'`` (input held):
+        returns ``(e, v, a)``, ``e`` and ``v`` after ``dt`` [s] and ``a`` the mean
+        acceleration over the tick, ``(v(dt) - v) / dt`` (the acceleration at the end of
+        the tick would carry the input's staircase: ``w^2`` times its step)."""
+        w = self.omega
+        e = np.asarray(e, dtype=float)
+        v = np.asarray(v, dtype=float)
+        decay = math.exp(-w * dt)
+        b = v + w * e
+        e_new = (e + b * dt) * decay
+        v_new = (v - w * b * dt) * decay
+        return e_new, v_new, (v_new - v) / dt
