@@ -703,3 +703,56 @@ def test_pinocchio_views_follow_pinocchios_updates(robot, sole_half):
         assert np.array_equal(arrays.p_left, fresh.oMf[left].translation)
         assert np.array_equal(arrays.v_left_joint, fresh.v[joint].vector)
         assert np.array_equal(arrays.a_left_joint, fresh.a[joint].vector)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_swing_height_and_trunk_yaw_rows_have_weights_of_their_own(robot, sole_half, seed):
+    """WbcGains.swing_height_weight and trunk_yaw_weight: against a controller whose swing
+    and trunk rows all have the common weight, the cost differs by exactly the two rows,
+    rebuilt here from Pinocchio (the swing sole's vertical task with its PD target, the
+    base's rotation about the world vertical with its own)."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    base = WbcGains()
+    uniform = dataclasses.replace(
+        base, swing_height_weight=base.swing_weight, trunk_yaw_weight=base.trunk_weight
+    )
+    assert base.swing_height_weight != base.swing_weight
+    assert base.trunk_yaw_weight != base.trunk_weight
+    qps = []
+    for gains in (uniform, base):
+        wbc = WholeBodyController(robot, sole_half, gains, lip_exact=False)
+        wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+        qps.append(wbc.last_qp())
+    model = robot.pin_model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v, np.zeros(18))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    fid = robot.sole_frame_ids["right"]
+    J_sw = pin.getFrameJacobian(model, data, fid, lwa)
+    vel = pin.getFrameVelocity(model, data, fid, lwa).linear
+    acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
+    p = data.oMf[fid].translation
+    k = base
+    t_z = (
+        swing.acceleration[2]
+        + k.task_kp * (swing.position[2] - p[2])
+        + k.task_kd * (swing.velocity[2] - vel[2])
+        - acc[2]
+    )
+    J_b = pin.getJointJacobian(model, data, 1, lwa)
+    R_b = data.oMi[1].rotation
+    w_yaw = (R_b @ v[3:6])[2]
+    t_yaw = -k.task_kp * pin.log3(R_b)[2] - k.task_kd * w_yaw
+    dh, dy = k.swing_height_weight - k.swing_weight, k.trunk_yaw_weight - k.trunk_weight
+    nv = 18
+    H_diff = qps[1].H[:nv, :nv] - qps[0].H[:nv, :nv]
+    g_diff = qps[1].g[:nv] - qps[0].g[:nv]
+    np.testing.assert_allclose(
+        H_diff, dh * np.outer(J_sw[2], J_sw[2]) + dy * np.outer(J_b[5], J_b[5]), atol=1e-8
+    )
+    np.testing.assert_allclose(g_diff, -dh * J_sw[2] * t_z - dy * J_b[5] * t_yaw, atol=1e-7)
+    # the rest of each QP is the same
+    np.testing.assert_array_equal(qps[1].H[nv:], qps[0].H[nv:])
+    np.testing.assert_array_equal(qps[1].A, qps[0].A)

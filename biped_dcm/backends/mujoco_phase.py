@@ -28,6 +28,11 @@ from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
 TOUCHDOWN_FORCE = 30.0
 #: A swing foot can touch down early once this fraction of its swing time has passed.
 EARLY_TOUCHDOWN_FRACTION = 0.7
+#: [m] ... and only once its sole's lowest corner is estimated this close to the floor
+#: (the support sole's landed height): the ankle's force sensor also reads the foot's own
+#: inertia, over TOUCHDOWN_FORCE when a fast swing decelerates (a swing re-timed by step
+#: adjustment read 30 N with the sole 45 mm up).
+EARLY_TOUCHDOWN_HEIGHT = 0.01
 BOTH_FEET = tuple(SIDES)
 
 
@@ -85,7 +90,7 @@ class SupportPhase:
     def update(self, t: float, est: Estimate, estimator: Estimator) -> Support:
         """The support at time ``t`` [s]; records the feet that land now (their pose from
         ``estimator``)."""
-        step, stance = self._stance(t, est.foot_fz)
+        step, stance = self._stance(t, est.foot_fz, estimator)
         cur = self.current
         if step is not cur.step or stance != cur.stance or cur.changed:
             self.current = Support(step, stance, stance != cur.stance)  # else: as it was
@@ -107,7 +112,9 @@ class SupportPhase:
             self._in_contact[side] = now
         return self.current
 
-    def _stance(self, t: float, foot_fz: np.ndarray) -> tuple[StepContacts | None, tuple]:
+    def _stance(
+        self, t: float, foot_fz: np.ndarray, estimator: Estimator
+    ) -> tuple[StepContacts | None, tuple]:
         """The current step and the feet the QP treats as stance."""
         step = self.gait.step_at(t)
         if step is None:
@@ -119,10 +126,23 @@ class SupportPhase:
         # Early touch-down: the swing foot carries load late in its swing. Latched: a
         # landing foot that bounces stays a stance foot for the QP.
         frac = (t - step.t_liftoff) / max(step.t_touchdown - step.t_liftoff, 1e-9)
-        if frac > EARLY_TOUCHDOWN_FRACTION and foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE:
+        if (
+            frac > EARLY_TOUCHDOWN_FRACTION
+            and foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE
+            and self._sole_low(step, estimator)
+        ):
             self._touched_step = step.index
             return step, (step.support, step.swing)
         return step, (step.support,)
+
+    def _sole_low(self, step: StepContacts, estimator: Estimator) -> bool:
+        """The swing sole's lowest corner is estimated within EARLY_TOUCHDOWN_HEIGHT of
+        the support sole's landed height."""
+        pose = estimator.sole_pose(step.swing)
+        hx, hy = 0.5 * self.sole_size[0], 0.5 * self.sole_size[1]
+        r = pose.rotation
+        low = float(pose.translation[2]) - abs(r[2, 0]) * hx - abs(r[2, 1]) * hy
+        return low - float(self.landed[step.support].translation[2]) <= EARLY_TOUCHDOWN_HEIGHT
 
     def polygon(self) -> SupportPolygon:
         """The support polygon of the current stance feet, where they landed."""

@@ -134,6 +134,9 @@ def assemble(
         omega = R_base[i, 0] * v[3] + R_base[i, 1] * v[4] + R_base[i, 2] * v[5]
         target[i] = -task_kp * log_base[i] - task_kd * omega
     _add_task(Hd, gd, J_base, 3, 3, target, k.trunk_weight)
+    if k.trunk_yaw_weight != k.trunk_weight:
+        # the yaw row has a weight of its own (adds the difference; >= 0 in all)
+        _add_task(Hd, gd, J_base, 5, 1, target[2:3], k.trunk_yaw_weight - k.trunk_weight)
     if has_swing:
         vel = np.empty(6)
         for r in range(6):
@@ -147,6 +150,9 @@ def assemble(
             ) - acc_sw[i]
             target[3 + i] = (-task_kp * log_sw[i] - task_kd * vel[3 + i]) - acc_sw[3 + i]
         _add_task(Hd, gd, J_sw, 0, 6, target, k.swing_weight)
+        if k.swing_height_weight != k.swing_weight:
+            # the sole's height has a weight of its own (the rest of the row's weight)
+            _add_task(Hd, gd, J_sw, 2, 1, target[2:3], k.swing_height_weight - k.swing_weight)
     _contact_task(J0, acc0, kc, v, target)
     _add_task(Hd, gd, J0, 0, 6, target, k.contact_weight)
     _contact_columns(J0, p0, R0, corners_in_sole, 0, JcT, corners)

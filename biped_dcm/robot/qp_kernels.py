@@ -103,7 +103,9 @@ def constants_layout(nv: int) -> np.dtype:
         ("task_kd", F64),
         ("contact_damping", F64),  # k_c [1/s]
         ("trunk_weight", F64),
+        ("trunk_yaw_weight", F64),  # the trunk task's row about the vertical
         ("swing_weight", F64),
+        ("swing_height_weight", F64),  # the swing task's vertical row
         ("contact_weight", F64),
         ("force_weight", F64),  # h_f, the force block of H (QP units)
         ("mu", F64),  # mu_p of the friction pyramid

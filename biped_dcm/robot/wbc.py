@@ -103,7 +103,9 @@ class WbcGains:
     force_weight: float = 1e-5
     contact_weight: float = 1e3
     trunk_weight: float = 10.0
+    trunk_yaw_weight: float = 0.1
     swing_weight: float = 100.0
+    swing_height_weight: float = 1000.0
     swing_joint_weight: float = 0.1
     task_kp: float = 400.0
     task_kd: float = 40.0
@@ -226,6 +228,8 @@ class WholeBodyController:
         c.task_kp[...], c.task_kd[...] = g.task_kp, g.task_kd
         c.contact_damping[...] = g.contact_damping
         c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
+        c.swing_height_weight[...] = g.swing_height_weight
+        c.trunk_yaw_weight[...] = g.trunk_yaw_weight
         c.contact_weight[...] = g.contact_weight
         c.force_weight[...], c.mu[...] = self._h_force, self._mu
         c.cop_margin[...] = COP_MARGIN
