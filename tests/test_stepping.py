@@ -139,17 +139,21 @@ def _recursion(footsteps, times, w, xi_end):
 def test_replanned_plan_follows_the_backward_recursion():
     """The re-made plan's DCM at every step start is eq. 12 over its new footprints and
     step times; the footprints after the adapted one shift (no swing longer than the
-    legs span) and the last stays; the times of the other steps are kept."""
+    legs span, no step longer than the plan's); the times of the other steps are kept."""
     plan = DcmPlan(SECTION4, 1.0, OMEGA)
     new = adapted_plan(plan, 1, np.array([0.75, 0.05]), 1.62, ON)
     assert new.step_times.tolist() == pytest.approx([1.0, 0.62, 1.0, 1.0, 1.0])
     np.testing.assert_allclose(new.footsteps[:2], SECTION4[:2])
     np.testing.assert_allclose(new.footsteps[2], [0.75, 0.05])
-    np.testing.assert_allclose(new.footsteps[-1], SECTION4[-1])
     # Half the shift, (0.975, 0.325), would make the swing from footprint 1 longer than
     # the legs span: it stops there.
     dy = 0.325 - SECTION4[1][1]
     np.testing.assert_allclose(new.footsteps[3], [SECTION4[1][0] + math.sqrt(0.36 - dy**2), 0.325])
+    np.testing.assert_allclose(new.footsteps[-1], SECTION4[-1])
+    # A push backward: the footprint after the adapted one, shifted by half of it, would
+    # be 0.45 m ahead of it; it stops at the plan's 0.3 m step.
+    back = shifted_footprints(SECTION4, 1, np.array([0.3, 0.0]), ON)
+    np.testing.assert_allclose(back[3], [0.6, 0.3])
     xi = _recursion(new.footsteps, new.step_times, OMEGA, new.footsteps[-1])
     np.testing.assert_allclose(new.dcm_at_step_start, xi, atol=1e-12)
     assert new.step_start(2) == pytest.approx(1.62)
@@ -168,6 +172,8 @@ def test_shifted_footprints_stay_inside_the_step_limits():
         for j in range(3, len(fp)):
             step = fp[j] - fp[j - 1]
             assert -ON.step_length_backward - 1e-12 <= step[0] <= ON.step_length_forward + 1e-12
+            if j == 3:  # the step right after the adapted one: no longer than the plan's
+                assert step[0] <= SECTION4[j][0] - SECTION4[j - 1][0] + 1e-12
             assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
             assert np.hypot(*(fp[j] - fp[j - 2])) <= LEG_SPAN + 1e-12  # the swing onto j
 

@@ -4,10 +4,12 @@ Pure numpy. Step k's next footprint becomes u and its end time t_td; the later s
 keep their durations. The footprints after u shift with it by a share that falls
 linearly to zero at the last footprint, so that the robot still ends standing where
 the plan ended; each shifted footprint is then kept inside the step limits from its
-predecessor. The DCM reference of the whole plan is recomputed by the paper's backward
-recursion (eq. 12, :class:`~biped_dcm.planner.DcmPlan`) from the new footprints and
-step times, with the plan's own end DCM (moved with the last footprint, if it moved)
-and initial COM.
+predecessor, and the one after u no further ahead of u than the plan's own step there
+(shifted less than u, it would otherwise make a longer stride than planned while the
+COM is still where the push left it). The DCM reference of the whole plan is
+recomputed by the paper's backward recursion (eq. 12,
+:class:`~biped_dcm.planner.DcmPlan`) from the new footprints and step times, with the
+plan's own end DCM (moved with the last footprint, if it moved) and initial COM.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 
 #: The walking direction when the footprints give none (stepping in place) [world].
 WORLD_FORWARD = np.array([1.0, 0.0])
+X = np.array([1.0, 0.0])
 
 
 def heading(footsteps: np.ndarray, k: int) -> np.ndarray:
@@ -59,7 +62,7 @@ def shifted_footprints(
     default ``footsteps``)."""
     fp = np.array(footsteps, dtype=float)
     n = fp.shape[0]
-    ref = fp if nominal is None else np.asarray(nominal, dtype=float)
+    ref = fp.copy() if nominal is None else np.asarray(nominal, dtype=float)
     sides = [lateral_side(ref, j) for j in range(n - 1)]
     # Each step's walking frame: rows heading and left of it.
     frames = [np.array([h, [-h[1], h[0]]]) for h in (heading(ref, j) for j in range(n - 1))]
@@ -72,9 +75,12 @@ def shifted_footprints(
         # In step j-1's walking frame (x ahead, y to the left; exact for +x).
         here, prev, before = rot @ (fp[j] + share * delta), rot @ fp[j - 1], rot @ fp[j - 2]
         side = sides[j - 1]
-        here[0] = min(
-            max(here[0], prev[0] - spec.step_length_backward), prev[0] + spec.step_length_forward
-        )
+        ahead = spec.step_length_forward
+        if j == k + 2:
+            # The step right after the adapted one (the COM still where the push left
+            # it): no longer ahead than the plan's own step there.
+            ahead = min(ahead, max(float(rot @ (ref[j] - ref[j - 1]) @ X), 0.0))
+        here[0] = min(max(here[0], prev[0] - spec.step_length_backward), prev[0] + ahead)
         gap = min(max(side * (here[1] - prev[1]), spec.width_min), spec.width_max)
         here[1] = prev[1] + side * gap
         # The swing onto footprint j starts at footprint j - 2: no longer than the legs span.
