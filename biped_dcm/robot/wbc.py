@@ -88,8 +88,12 @@ class WbcGains:
         force_weight: regularisation of the corner forces [1/N^2].
         contact_weight: w_c, weight of the stance soles' zero-acceleration task.
         contact_damping: k_c, sole velocity feedback in that task [1/s].
-        trunk_weight: weight of the trunk-upright task (world frame).
-        swing_weight: weight of the swing-sole task (world frame).
+        trunk_weight: weight of the trunk-upright task (world frame), roll and pitch.
+        trunk_yaw_weight: its weight about the world vertical: low, so that the trunk
+            turns a little rather than the swing sole giving way when a fast swing's yaw
+            moment meets the stance sole's friction bound (docs/stepping.md).
+        swing_weight: weight of the swing-sole task (world frame), but its height.
+        swing_height_weight: the weight of the swing sole's height (world z).
         swing_joint_weight: posture weight of the swing leg's joints while it swings.
         task_kp, task_kd: PD gains of those two tasks [1/s^2], [1/s].
         friction_safety: the fraction of the model's friction pyramid the QP may use
