@@ -88,8 +88,12 @@ class WbcGains:
         force_weight: regularisation of the corner forces [1/N^2].
         contact_weight: w_c, weight of the stance soles' zero-acceleration task.
         contact_damping: k_c, sole velocity feedback in that task [1/s].
-        trunk_weight: weight of the trunk-upright task (world frame).
-        swing_weight: weight of the swing-sole task (world frame).
+        trunk_weight: weight of the trunk-upright task (world frame), roll and pitch.
+        trunk_yaw_weight: its weight about the world vertical: low, so that the trunk
+            turns a little rather than the swing sole giving way when a fast swing's yaw
+            moment meets the stance sole's friction bound (docs/stepping.md).
+        swing_weight: weight of the swing-sole task (world frame), but its height.
+        swing_height_weight: the weight of the swing sole's height (world z).
         swing_joint_weight: posture weight of the swing leg's joints while it swings.
         task_kp, task_kd: PD gains of those two tasks [1/s^2], [1/s].
         friction_safety: the fraction of the model's friction pyramid the QP may use
@@ -103,7 +107,9 @@ class WbcGains:
     force_weight: float = 1e-5
     contact_weight: float = 1e3
     trunk_weight: float = 10.0
+    trunk_yaw_weight: float = 0.1
     swing_weight: float = 100.0
+    swing_height_weight: float = 1000.0
     swing_joint_weight: float = 0.1
     task_kp: float = 400.0
     task_kd: float = 40.0
@@ -226,6 +232,8 @@ class WholeBodyController:
         c.task_kp[...], c.task_kd[...] = g.task_kp, g.task_kd
         c.contact_damping[...] = g.contact_damping
         c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
+        c.swing_height_weight[...] = g.swing_height_weight
+        c.trunk_yaw_weight[...] = g.trunk_yaw_weight
         c.contact_weight[...] = g.contact_weight
         c.force_weight[...], c.mu[...] = self._h_force, self._mu
         c.cop_margin[...] = COP_MARGIN
