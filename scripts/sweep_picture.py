@@ -14,6 +14,7 @@ import argparse
 import socket
 import sys
 import time
+from pathlib import Path
 
 
 def _free_port() -> int:
@@ -28,18 +29,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", required=True, help="PNG to write")
     ap.add_argument("--wait", type=float, default=5.0, help="seconds to let the viewer draw")
     args = ap.parse_args(argv)
+    missing = [r for r in args.recordings if not Path(r).is_file()]
+    if missing:
+        print(f"sweep_picture: no such recording: {', '.join(missing)}", file=sys.stderr)
+        return 2
 
     from rerun.experimental import ViewerClient
 
-    viewer = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True)
     try:
-        viewer.open(list(args.recordings))
-        time.sleep(args.wait)
-        viewer.set_time("direction_deg", sequence=360, play_state="paused")
-        time.sleep(args.wait)
-        viewer.save_screenshot(args.output)
-    finally:
-        viewer.quit()
+        viewer = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True)
+        try:
+            viewer.open(list(args.recordings))
+            time.sleep(args.wait)
+            viewer.set_time("direction_deg", sequence=360, play_state="paused")
+            time.sleep(args.wait)
+            viewer.save_screenshot(args.output)
+        finally:
+            try:
+                viewer.quit()
+            except ConnectionError:
+                pass  # the viewer is gone already
+    except (ConnectionError, OSError) as exc:
+        print(
+            f"sweep_picture: the headless Rerun viewer failed ({exc}). It renders with "
+            "Vulkan; on a machine without a GPU, Mesa's software driver works "
+            "(apt-get install mesa-vulkan-drivers).",
+            file=sys.stderr,
+        )
+        return 1
     print(args.output)
     return 0
 
