@@ -65,6 +65,7 @@ from biped_dcm.backends.mujoco_position import SWING_HORIZONTAL_FRACTION as POSI
 from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
+from biped_dcm.backends.mujoco_targets import SWING_HORIZONTAL_FRACTION as TORQUE_SWING
 from biped_dcm.backends.mujoco_targets import Targets
 from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
 from biped_dcm.gait import SIDES, GaitSchedule, gait_schedule, other
@@ -135,7 +136,7 @@ class MujocoBackend:
         self.phase = SupportPhase(self.gait, self.robot.sole_size)
         self.targets = Targets(
             self.gait, self.phase, scenario.model.com_height, rs.swing_clearance,
-            **({} if rs.joint_level == "torque" else {"horizontal_fraction": POSITION_SWING}),
+            TORQUE_SWING if rs.joint_level == "torque" else POSITION_SWING,
         )  # fmt: skip
         self.ik = WholeBodyIK(self.robot)
         self.wbc = WholeBodyController(

@@ -43,7 +43,7 @@ class SoleClearance:
         self.geoms = geoms
         self.minimum = np.inf
         self._fromto = np.zeros(6)
-        # The soles are boxes (robot_model checks the MJCF).
+        self._size = model.geom_size  # the soles are boxes (robot_model checks the MJCF)
         box_gap_bound(np.zeros((2, 3)), np.zeros((2, 9)), np.ones((2, 3)), 0, 1)  # load
 
     def update(self, data) -> None:
@@ -51,9 +51,7 @@ class SoleClearance:
         bound on it (:func:`~biped_dcm.robot.truth_kernels.box_gap_bound`) is not below
         the minimum so far."""
         a, b = self.geoms
-        if box_gap_bound(data.geom_xpos, data.geom_xmat, self.model.geom_size, a, b) >= (
-            self.minimum
-        ):
+        if box_gap_bound(data.geom_xpos, data.geom_xmat, self._size, a, b) >= self.minimum:
             return
         dist = mujoco.mj_geomDistance(self.model, data, a, b, CLEARANCE_RANGE, self._fromto)
         self.minimum = min(self.minimum, float(dist))

@@ -312,8 +312,9 @@ def filter_ldot(constants, Ag, dAg, dv, v) -> None:
 
 def _trivial(nv: int):
     """A trivial problem of ``nv`` velocities for the warm-ups (identity rotations and
-    mass matrix, no load): the constants, and the arguments of :func:`tick` after the
-    workspace, before ``stance1, swing_side`` and after them."""
+    mass matrix, no load): the constants, the mass matrix M and a Jacobian-shaped zero
+    (as Pinocchio lays them out), and the arguments of :func:`tick` after the workspace,
+    before ``stance1, swing_side`` and after them."""
     nj = nv - 6
     consts = Buffer(constants_layout(nv))
     c = consts.view
@@ -332,7 +333,7 @@ def _trivial(nv: int):
     vec, s3 = np.zeros(nv), np.zeros(3)
     before = (M, np.zeros(nv), J, R, np.zeros(3), J, J, *sole[0], *sole[1])
     before += (vec, vec, vec, vec, np.zeros(2), s3, 0)
-    return consts, before, (s3, s3, s3, s3)
+    return consts, M, J, before, (s3, s3, s3, s3)
 
 
 #: The workspace layouts the loop uses: (stance feet, stance1, swing side).
@@ -345,7 +346,7 @@ def warm_up(nv: int = 18) -> None:
     the first tick of a loop does not pay for it (~0.1 s loading, seconds compiling). The
     fallback's kernels, which a walk never needs, load when a solve first needs them
     (~25 ms each), or with :func:`warm_up_fallback`."""
-    consts, before, after = _trivial(nv)
+    consts, _, _, before, after = _trivial(nv)
     for n_feet, stance1, swing_side in _LAYOUTS:
         work = Buffer(workspace_layout(nv, n_feet))
         tick(consts.array, work.array, *before, stance1, swing_side, *after)
@@ -356,8 +357,8 @@ def warm_up_fallback(nv: int = 18) -> None:
     (:func:`finish`, :func:`learn_states`, :func:`solve_on_states`) and of
     :func:`solve_from_states` (tests call it on its own): what
     :func:`biped_dcm.robot.jit.load_kernels` loads before worker processes start."""
-    consts, before, _ = _trivial(nv)
-    M, J, vec = before[0], before[2], np.zeros(nv)
+    consts, M, J, _, _ = _trivial(nv)
+    vec = np.zeros(nv)
     for n_feet, _, _ in _LAYOUTS:
         work = Buffer(workspace_layout(nv, n_feet))
         finish(consts.array, work.array, M, np.zeros(nv), J, J, vec)

@@ -23,7 +23,6 @@ from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 
 #: The walking direction when the footprints give none (stepping in place) [world].
 WORLD_FORWARD = np.array([1.0, 0.0])
-X = np.array([1.0, 0.0])
 
 
 def heading(footsteps: np.ndarray, k: int) -> np.ndarray:
@@ -79,7 +78,7 @@ def shifted_footprints(
         if j == k + 2:
             # The step right after the adapted one (the COM still where the push left
             # it): no longer ahead than the plan's own step there.
-            ahead = min(ahead, max(float(rot @ (ref[j] - ref[j - 1]) @ X), 0.0))
+            ahead = min(ahead, max(float((rot @ (ref[j] - ref[j - 1]))[0]), 0.0))
         here[0] = min(max(here[0], prev[0] - spec.step_length_backward), prev[0] + ahead)
         gap = min(max(side * (here[1] - prev[1]), spec.width_min), spec.width_max)
         here[1] = prev[1] + side * gap
