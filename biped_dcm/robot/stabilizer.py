@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from biped_dcm.errors import InputError
+
 
 class LeakyAdmittance:
     """``x' = gain * e - x / leak``, ``|x| <= limit`` (elementwise), from ``x = 0``.
@@ -54,7 +56,7 @@ class LeakyAdmittance:
 
     def __init__(self, gain: float, leak: float, limit: float, size: int = 1) -> None:
         if not leak > 0.0:
-            raise ValueError(f"leak must be > 0 s (got {leak!r})")
+            raise InputError(f"leak must be > 0 s (got {leak!r})")
         self.gain = gain
         self.leak = leak
         self.limit = limit
@@ -216,7 +218,7 @@ class CriticallyDamped:
 
     def __init__(self, omega: float) -> None:
         if not omega > 0.0:
-            raise ValueError(f"omega must be > 0 1/s (got {omega!r})")
+            raise InputError(f"omega must be > 0 1/s (got {omega!r})")
         self.omega = omega
 
     def step(self, e, v, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

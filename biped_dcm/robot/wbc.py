@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from biped_dcm.errors import WbcError  # defined with the other errors; importable here
+from biped_dcm.errors import InputError, WbcError  # WbcError: importable here too
 from biped_dcm.robot import qp_kernels as kern
 from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.limits import JointLevelLimits, joint_level_limits
@@ -191,9 +191,9 @@ class WholeBodyController:
         limits: JointLevelLimits | None = None,
     ) -> None:
         if not dt > 0.0:
-            raise ValueError(f"control period dt = {dt} s must be positive")
+            raise InputError(f"control period dt = {dt} s must be positive")
         if not ldot_filter >= 0.0:
-            raise ValueError(f"ldot_filter = {ldot_filter} s must be >= 0")
+            raise InputError(f"ldot_filter = {ldot_filter} s must be >= 0")
         self.robot = robot
         self.lip_exact = lip_exact
         #: The control period [s] and the dL/dt filter's time constant [s].
@@ -212,9 +212,9 @@ class WholeBodyController:
             limits = joint_level_limits(load_mujoco(scene=True)[0], robot)
         nj = nv - 6
         if limits.torque_min.shape != (nj,) or limits.torque_max.shape != (nj,):
-            raise ValueError(f"torque limits for {nj} joints expected, got {limits}")
+            raise InputError(f"torque limits for {nj} joints expected, got {limits}")
         if not 0.0 < g.friction_safety <= 1.0:
-            raise ValueError(f"friction_safety = {g.friction_safety} must be in (0, 1]")
+            raise InputError(f"friction_safety = {g.friction_safety} must be in (0, 1]")
         self.limits = limits
         #: mu_p of the friction pyramid the QP uses.
         self.mu_pyramid = self._mu = g.friction_safety * limits.pyramid_friction
