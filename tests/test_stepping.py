@@ -16,7 +16,7 @@ from biped_dcm.planner import DcmPlan
 from biped_dcm.recording.null import NullRecorder
 from biped_dcm.results import evaluate, summarize
 from biped_dcm.scenario import ROBOT_MAX_STEP, PushSpec, parse_scenario
-from biped_dcm.stepping.adapter import StepAdapter, StepProblem
+from biped_dcm.stepping.adapter import SPAN_SIDES, SecondStep, StepAdapter, StepProblem
 from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side, shifted_footprints
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
@@ -334,3 +334,235 @@ def test_shifted_footprints_follow_the_walking_direction():
         u = SECTION4[1] + [rng.uniform(-0.25, 0.5), -rng.uniform(0.15, 0.38)]
         expected = shifted_footprints(SECTION4, 1, u, ON) @ R.T
         np.testing.assert_allclose(shifted_footprints(turned, 1, R @ u, ON), expected, atol=1e-9)
+
+
+# ---------------------------------------------------------------- two-step horizon
+
+
+def _second(rng, p: StepProblem, **over) -> SecondStep:
+    """The step after ``p``'s: footprint after next 0.3 m ahead of u_nom on the other
+    side, the section-4 gait's step (1 s, 0.2 s double support)."""
+    values = dict(
+        footprint_nominal=p.footprint_nominal + [0.3, -p.side * 0.3],
+        offset_nominal=np.array([-0.1, p.side * 0.1]) + rng.uniform(-0.03, 0.03, 2),
+        duration=1.0,
+        double_support=0.2,
+        stance=p.stance,
+        side=-p.side,
+        heading=np.array([1.0, 0.0]),
+        ahead=0.3,
+    )
+    values.update(over)
+    return SecondStep(**values)
+
+
+def test_second_step_map_is_the_plans_recursion():
+    """xi2 = A xi1 + B u1 + (1 - A - B) p, the adapter's forward map over the next
+    step (double-support ramp, then single support), against the planner's backward
+    recursion on random footprints, durations and double supports."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        D = rng.choice([0.0, rng.uniform(0.05, 0.3)])
+        times = rng.uniform(D + 0.2, 1.2, 5)
+        fp = SECTION4 + rng.uniform(-0.1, 0.1, SECTION4.shape)
+        plan = DcmPlan(fp, 1.0, OMEGA, double_support=D, step_times=times)
+        for k in range(3):
+            q = SecondStep(fp[k + 2], np.zeros(2), times[k + 1], D, fp[k], 1.0, fp[0], 0.3)
+            A, B = adapter.second_step_map(q)
+            xi2 = A * plan.dcm_at_step_start[k + 1] + B * fp[k + 1] + (1 - A - B) * fp[k]
+            np.testing.assert_allclose(xi2, plan.dcm_at_step_start[k + 2], atol=1e-9)
+
+
+def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
+    """The equality-constrained two-step QP in its nine variables (u1, tau, b1, u2,
+    b2), solved from its KKT system: min w_u |u1 - u1_n|^2 + w_t (tau - tau_n)^2 +
+    w_b |b1 - b1_n|^2 + w_u2 |u2 - u2_n|^2 + w_b2 |b2 - b2_n|^2 / A^2 subject to
+    u1 + b1 - tau e = c and b2 + u2 - B u1 - A tau e = A c + (1 - A - B) p."""
+    s, q = adapter.spec, p.second
+    A, B = adapter.second_step_map(q)
+    e = p.dcm - p.cop
+    H = np.diag(
+        [s.weight_step] * 2
+        + [s.weight_time]
+        + [s.weight_offset] * 2
+        + [s.weight_step_next] * 2
+        + [s.weight_offset_next / A**2] * 2
+    )
+    g = H @ np.concatenate(
+        [
+            p.footprint_nominal,
+            [math.exp(OMEGA * p.time_nominal)],
+            p.offset_nominal,
+            q.footprint_nominal,
+            q.offset_nominal,
+        ]
+    )
+    Aeq = np.zeros((4, 9))
+    Aeq[0:2, 0:2] = np.eye(2)
+    Aeq[0:2, 2] = -e
+    Aeq[0:2, 3:5] = np.eye(2)
+    Aeq[2:4, 0:2] = -B * np.eye(2)
+    Aeq[2:4, 2] = -A * e
+    Aeq[2:4, 5:7] = np.eye(2)
+    Aeq[2:4, 7:9] = np.eye(2)
+    rhs = np.concatenate([p.cop, A * p.cop + (1 - A - B) * q.stance])
+    K = np.block([[H, Aeq.T], [Aeq, np.zeros((4, 4))]])
+    return np.linalg.solve(K, np.concatenate([g, rhs]))[:9]
+
+
+def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active():
+    """With the limits far away the two-step QP's answer is the KKT solution of the
+    nine-variable problem; the cases are checked to have no constraint active."""
+    wide = SteppingSpec(
+        enabled=True,
+        step_length_forward=LEG_SPAN,
+        step_length_backward=LEG_SPAN,
+        width_min=1e-3,
+        width_max=LEG_SPAN,
+        swing_speed_max=100.0,
+    )
+    adapter = StepAdapter(wide, OMEGA)
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(600):
+        p = _problem(rng, time_min=0.01, time_max=2.0, swing=np.array([0.6, 0.0]))
+        p = dataclasses.replace(
+            p,
+            second=_second(rng, p, duration=rng.uniform(0.5, 1.2), ahead=LEG_SPAN),
+            dcm=p.stance + rng.uniform([-0.02, -0.06], [0.06, 0.02]),
+        )
+        x = _two_step_closed_form(adapter, p)
+        u1, tau, u2 = x[:2], x[2], x[5:7]
+        low, high = adapter.box(p.stance, p.side)
+        tau_lo, tau_hi = adapter.tau_bounds(p.time_min, p.time_max)
+        d2 = u2 - u1
+        inside = (
+            np.all(u1 > low + 1e-6)
+            and np.all(u1 < high - 1e-6)
+            and tau_lo * 1.001 < tau < tau_hi * 0.999
+            and -LEG_SPAN + 1e-6 < d2[0] < LEG_SPAN - 1e-6
+            and 1e-3 + 1e-6 < p.second.side * d2[1] < LEG_SPAN - 1e-6
+            and np.hypot(*(u2 - p.stance)) < LEG_SPAN * math.cos(math.pi / SPAN_SIDES) - 1e-6
+        )
+        if not inside:
+            continue
+        d = adapter.solve(p)
+        assert d.footprint_next is not None
+        np.testing.assert_allclose(d.footprint, u1, atol=1e-8)
+        np.testing.assert_allclose(d.tau, tau, rtol=1e-8)
+        np.testing.assert_allclose(d.offset, x[3:5], atol=1e-8)
+        np.testing.assert_allclose(d.footprint_next, u2, atol=1e-8)
+        np.testing.assert_allclose(d.offset_next, x[7:9], atol=1e-7)
+        checked += 1
+    assert checked >= 50
+
+
+def test_two_step_limits_never_violated_on_random_problems():
+    """Both footprints inside their step boxes (u2 from u1, to the other side: never
+    under or across it; no further ahead than the stride bound), the swing onto u2 no
+    longer than the legs span, the times and the first swing's true speed bound; the
+    touch-down condition and the predicted offset at the end of the next step hold."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(12)
+    solved = 0
+    for _ in range(500):
+        side = rng.choice([-1.0, 1.0])
+        p = _problem(rng, side=side)
+        angle = rng.uniform(-0.4, 0.4)
+        h2 = np.array([math.cos(angle), math.sin(angle)])
+        p = dataclasses.replace(
+            p,
+            footprint_nominal=p.stance + [0.3, side * 0.3],
+            swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
+            dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
+        )
+        p = dataclasses.replace(p, second=_second(rng, p, heading=h2, ahead=rng.uniform(0.0, 0.5)))
+        try:
+            d = adapter.solve(p)
+        except ValueError:
+            continue
+        if d.footprint_next is None:  # fell back to one step
+            continue
+        solved += 1
+        tol = 1e-9
+        u = d.footprint - p.stance
+        assert -ON.step_length_backward - tol <= u[0] <= ON.step_length_forward + tol
+        assert ON.width_min - tol <= side * u[1] <= ON.width_max + tol
+        assert p.time_min - tol <= d.time_left <= p.time_max + tol
+        assert np.all(np.abs(d.footprint - p.swing) <= ON.swing_speed_max * d.time_left + tol)
+        q = p.second
+        d2 = StepAdapter.frame(q.heading) @ (d.footprint_next - d.footprint)
+        ahead = min(ON.step_length_forward, q.ahead)
+        assert -ON.step_length_backward - tol <= d2[0] <= ahead + tol
+        assert ON.width_min - tol <= q.side * d2[1] <= ON.width_max + tol
+        assert np.hypot(*(d.footprint_next - q.stance)) <= LEG_SPAN + tol
+        xi1 = p.cop + d.tau * (p.dcm - p.cop)
+        np.testing.assert_allclose(d.footprint + d.offset, xi1, atol=1e-12)
+        A, B = adapter.second_step_map(q)
+        xi2 = A * xi1 + B * d.footprint + (1 - A - B) * q.stance
+        np.testing.assert_allclose(d.footprint_next + d.offset_next, xi2, atol=1e-9)
+    assert solved >= 400
+
+
+def test_one_step_where_the_horizon_is_one_or_there_is_no_second_step():
+    """Horizon 1, or no step after the next in the plan: the one-step decision."""
+    rng = np.random.default_rng(2)
+    two, one = StepAdapter(ON, OMEGA), StepAdapter(dataclasses.replace(ON, horizon=1), OMEGA)
+    for _ in range(20):
+        p = _problem(rng)
+        a = two.solve(p)
+        b = one.solve(dataclasses.replace(p, second=_second(rng, p)))
+        assert a.footprint_next is None and b.footprint_next is None
+        np.testing.assert_allclose(a.footprint, b.footprint)
+        assert a.tau == b.tau
+
+
+SEVEN = np.array([(0.0, 0.0), (0.25, 0.3), (0.5, 0.0), (0.75, 0.3), (1.0, 0.0), (1.25, 0.3),
+                  (1.5, 0.0)])  # fmt: skip
+
+
+def test_replanned_plan_with_the_footprint_after_next():
+    """Footprint k+2 goes where the two-step decision put it, the later ones shift with
+    it by a share falling to zero at the last footprint (no limit active here), and the
+    DCM reference is still eq. 12 over the new footprints and times."""
+    plan = DcmPlan(SEVEN, 1.0, OMEGA, double_support=0.2)
+    u, u2 = np.array([0.55, 0.02]), np.array([0.78, 0.33])
+    new = adapted_plan(plan, 1, u, 1.7, ON, footprint_next=u2)
+    np.testing.assert_allclose(new.footsteps[:2], SEVEN[:2])
+    np.testing.assert_allclose(new.footsteps[2], u)
+    np.testing.assert_allclose(new.footsteps[3], u2)
+    delta = u2 - SEVEN[3]
+    for j in (4, 5, 6):
+        np.testing.assert_allclose(new.footsteps[j], SEVEN[j] + (6 - j) / 3 * delta, atol=1e-12)
+    assert new.step_times.tolist() == pytest.approx([1.0, 0.7, 1.0, 1.0, 1.0, 1.0, 1.0])
+    # Eq. 12 by hand over the double-support ramps and single supports (the planner's
+    # recursion is checked against it without ramps above): backwards from the end.
+    w, D = OMEGA, 0.2
+    xi = new.footsteps[-1].copy()
+    starts = [xi]
+    for k in range(6, -1, -1):
+        p, T = new.footsteps[k], new.step_times[k]
+        xi = p + math.exp(-w * (T - (D if k else 0.0))) * (xi - p)  # single support
+        if k:  # the ramp from footprint k-1 to k over D
+            s = (p - new.footsteps[k - 1]) / D
+            off = new.footsteps[k - 1] + s / w
+            xi = off + math.exp(-w * D) * (xi - (off + s * D))
+        starts.append(xi)
+    np.testing.assert_allclose(new.dcm_at_step_start, np.array(starts[::-1]), atol=1e-12)
+
+
+def test_shifted_footprints_after_next_stay_inside_the_step_limits():
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        u = SEVEN[1] + [rng.uniform(-0.25, 0.5), -rng.uniform(0.15, 0.38)]
+        u2 = u + [rng.uniform(-0.25, 0.3), rng.uniform(0.15, 0.38)]
+        fp = shifted_footprints(SEVEN, 1, u, ON, footprint_next=u2)
+        np.testing.assert_allclose(fp[2], u)
+        for j in range(3, len(fp)):
+            step = fp[j] - fp[j - 1]
+            assert -ON.step_length_backward - 1e-12 <= step[0] <= ON.step_length_forward + 1e-12
+            if j == 3:  # the step right after the adapted one: no longer than the plan's
+                assert step[0] <= SEVEN[j][0] - SEVEN[j - 1][0] + 1e-12
+            assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
+            assert np.hypot(*(fp[j] - fp[j - 2])) <= LEG_SPAN + 1e-12

@@ -45,11 +45,14 @@ import numpy as np
 import quadprog
 
 from biped_dcm.stepping.replan import WORLD_FORWARD
-from biped_dcm.stepping.settings import SteppingSpec
+from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
 
 #: The time left is split into this many equal intervals, one QP on each (the speed
 #: bound's chord is then close to the curve), and the cheapest answer taken.
 TIME_PIECES = 4
+#: The legs' span from the stance footprint to the footprint after next is imposed as
+#: this regular polygon inscribed in its circle (a vertex along the walking direction).
+SPAN_SIDES = 16
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,35 @@ class StepProblem:
     time_min: float
     time_max: float
     heading: np.ndarray = field(default_factory=lambda: WORLD_FORWARD.copy())
+    second: SecondStep | None = None
+
+
+@dataclass(frozen=True)
+class SecondStep:
+    """The step after the adapted one, for the two-step horizon (module docstring).
+
+    Attributes:
+        footprint_nominal: u2_nom ``(2,)``, the plan's footprint after next.
+        offset_nominal: b2_nom ``(2,)``, the plan's DCM at the end of the next step
+            minus u2_nom.
+        duration: the next step's duration T2 [s] (double support included).
+        double_support: its double support D [s] (the ZMP ramps from the stance
+            footprint to u1 over it, as in the plan), 0 <= D < T2.
+        stance: the stance footprint now ``(2,)`` (the ramp's start, and where the
+            swing onto u2 starts: |u2 - stance| within the legs' span).
+        side: +1 when u2 lies to the left of u1 (of ``heading``), -1 right.
+        heading: the next step's walking direction ``(2,)``, unit.
+        ahead: the longest step of u2 ahead of u1 [m] (the stride bound).
+    """
+
+    footprint_nominal: np.ndarray
+    offset_nominal: np.ndarray
+    duration: float
+    double_support: float
+    stance: np.ndarray
+    side: float
+    heading: np.ndarray
+    ahead: float
 
 
 @dataclass(frozen=True)
@@ -92,12 +124,18 @@ class StepDecision:
         time_left: T_left [s], = ln(tau) / w.
         tau: e^(w T_left).
         offset: DCM offset b = xi(T) - u at touch-down predicted by (1) ``(2,)`` [m].
+        footprint_next: the footprint after next u2 ``(2,)`` [m] (two-step horizon),
+            or None (one step).
+        offset_next: the predicted DCM at the end of the next step minus u2 ``(2,)``,
+            or None.
     """
 
     footprint: np.ndarray
     time_left: float
     tau: float
     offset: np.ndarray
+    footprint_next: np.ndarray | None = None
+    offset_next: np.ndarray | None = None
 
 
 class StepAdapter:
@@ -167,12 +205,119 @@ class StepAdapter:
         return C, np.array([r[1] for r in rows])
 
     def solve(self, p: StepProblem) -> StepDecision:
-        """The decision for ``p``.
+        """The decision for ``p``: over two steps when ``p.second`` is given and the
+        horizon is 2 (falling back to one step if the second step's limits cannot hold
+        with the first's), else over one.
 
         Raises:
             ValueError: the constraints cannot all hold (quadprog's "constraints are
                 inconsistent"); the caller keeps its plan.
         """
+        if p.second is not None and self.spec.horizon >= 2:
+            try:
+                return self._solve_two(p)
+            except ValueError:
+                pass
+        return self._solve_one(p)
+
+    def second_step_map(self, q: SecondStep) -> tuple[float, float]:
+        """``(A, B)`` of the DCM at the end of the next step, xi2 = A xi1 + B u1 +
+        (1 - A - B) p, p the stance footprint, xi1 the DCM at the touch-down: the ZMP
+        ramps from p to u1 over the double support D, then rests on u1 for T2 - D."""
+        w = self.omega
+        D = float(q.double_support)
+        s2 = math.exp(w * (float(q.duration) - D))
+        a = math.exp(w * D)
+        g = math.expm1(w * D) / (w * D) if D > 0.0 else 1.0
+        return s2 * a, 1.0 - s2 * g
+
+    def _second_rows(self, q: SecondStep) -> list:
+        """Rows (coefficients over x = (u1, tau, u2), rhs) of C' x >= rhs for u2: the
+        step box from u1 in the next step's walking frame (length back / ahead, width
+        to the other side, never across u1) and the legs' span from the stance
+        footprint (an inscribed polygon of :data:`SPAN_SIDES` sides)."""
+        s = self.spec
+        rot = self.frame(q.heading)
+        (hx, hy), (lx, ly) = rot.tolist()
+        ahead = min(s.step_length_forward, max(float(q.ahead), 0.0))
+        sd = float(q.side)
+        rows = [
+            ([-hx, -hy, 0.0, hx, hy], -s.step_length_backward),
+            ([hx, hy, 0.0, -hx, -hy], -ahead),
+            ([-sd * lx, -sd * ly, 0.0, sd * lx, sd * ly], s.width_min),
+            ([sd * lx, sd * ly, 0.0, -sd * lx, -sd * ly], -s.width_max),
+        ]
+        p = np.asarray(q.stance, dtype=float)
+        base = math.atan2(hy, hx)
+        half = math.pi / SPAN_SIDES
+        reach = LEG_SPAN * math.cos(half)
+        for i in range(SPAN_SIDES):
+            nx, ny = math.cos(base + half + 2 * half * i), math.sin(base + half + 2 * half * i)
+            rows.append(([0.0, 0.0, 0.0, -nx, -ny], -reach - nx * p[0] - ny * p[1]))
+        return rows
+
+    def _solve_two(self, p: StepProblem) -> StepDecision:
+        """The two-step QP (module docstring), x = (u1_x, u1_y, tau, u2_x, u2_y)."""
+        s, w, q = self.spec, self.omega, p.second
+        c = np.asarray(p.cop, dtype=float)
+        e = np.asarray(p.dcm, dtype=float) - c
+        ps = np.asarray(q.stance, dtype=float)
+        A, B = self.second_step_map(q)
+        z2, I2 = np.zeros((2, 1)), np.eye(2)
+        # Least-squares terms (weight, M (k, 5), m (k,)): weight |M x - m|^2.
+        terms = [
+            (s.weight_step, np.hstack([I2, z2, 0 * I2]), np.asarray(p.footprint_nominal)),
+            (s.weight_time, np.array([[0.0, 0.0, 1.0, 0.0, 0.0]]),
+             np.array([math.exp(w * p.time_nominal)])),
+            (s.weight_step_next, np.hstack([0 * I2, z2, I2]), np.asarray(q.footprint_nominal)),
+            # b1 = c + tau e - u1
+            (s.weight_offset, np.hstack([-I2, e[:, None], 0 * I2]),
+             np.asarray(p.offset_nominal) - c),
+            # b2 = xi2 - u2 = A (c + tau e) + B u1 + (1 - A - B) p - u2
+            (s.weight_offset_next / (A * A), np.hstack([B * I2, A * e[:, None], -I2]),
+             np.asarray(q.offset_nominal) - A * c - (1.0 - A - B) * ps),
+        ]  # fmt: skip
+        G = sum(wt * M.T @ M for wt, M, _ in terms)
+        a = sum(wt * M.T @ m for wt, M, m in terms)
+        low, high = self.box(p.stance, p.side, p.heading)
+        rot = self.frame(p.heading)
+        extra = self._second_rows(q)
+        Ce = np.array([r[0] for r in extra]).T
+        re = np.array([r[1] for r in extra])
+        t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
+        best, best_cost = None, math.inf
+        for i in range(TIME_PIECES):
+            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
+            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
+            C1, r1 = self._constraints(low, high, rot, p.swing, a_t, b_t)
+            C = np.hstack([np.vstack([C1, np.zeros((2, C1.shape[1]))]), Ce])
+            try:
+                x = quadprog.solve_qp(G, a, C, np.concatenate([r1, re]), 0)[0]
+            except ValueError:
+                continue
+            cost = 0.5 * float(x @ G @ x) - float(a @ x)
+            if cost < best_cost:
+                best, best_cost = x, cost
+            if t_hi - t_lo <= 0.0:
+                break
+        if best is None:
+            raise ValueError("step adjustment: the two-step limits cannot all hold")
+        x = best
+        tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
+        u, u2 = x[:2].copy(), x[3:].copy()
+        tau = float(min(max(x[2], tau_lo), tau_hi))
+        xi1 = c + tau * e
+        return StepDecision(
+            footprint=u,
+            time_left=math.log(tau) / w,
+            tau=tau,
+            offset=xi1 - u,
+            footprint_next=u2,
+            offset_next=A * xi1 + B * u + (1.0 - A - B) * ps - u2,
+        )
+
+    def _solve_one(self, p: StepProblem) -> StepDecision:
+        """The one-step QP (module docstring)."""
         s, w = self.spec, self.omega
         wu, wt, wb = s.weight_step, s.weight_time, s.weight_offset
         c = np.asarray(p.cop, dtype=float)

@@ -1,8 +1,9 @@
 """The plan re-made from an adapted footprint and step time (docs/stepping.md).
 
-Pure numpy. Step k's next footprint becomes u and its end time t_td; the later steps
-keep their durations. The footprints after u shift with it by a share that falls
-linearly to zero at the last footprint, so that the robot still ends standing where
+Pure numpy. Step k's next footprint becomes u and its end time t_td (with the two-step
+horizon, footprint k+2 becomes the adapter's u2, and "after u" below reads "after
+u2"); the later steps keep their durations. The footprints after u shift with it by a
+share that falls linearly to zero at the last footprint, so that the robot still ends standing where
 the plan ended; each shifted footprint is then kept inside the step limits from its
 predecessor, and the one after u no further ahead of u than the plan's own step there
 (shifted less than u, it would otherwise make a longer stride than planned while the
@@ -54,11 +55,14 @@ def shifted_footprints(
     footprint: np.ndarray,
     spec: SteppingSpec,
     nominal: np.ndarray | None = None,
+    footprint_next: np.ndarray | None = None,
 ) -> np.ndarray:
     """The footprints ``(n, 2)`` [m] with footprint k+1 at ``footprint`` and the later ones
     shifted (module docstring); the ones up to k unchanged. The step limits are in each
     step's walking frame, from the ``nominal`` footprints (the scenario's plan; by
-    default ``footsteps``)."""
+    default ``footsteps``). With ``footprint_next`` (the two-step horizon's u2, k + 2 <
+    n), footprint k+2 is put there (kept inside the same limits) and the ones after it
+    shift with it instead."""
     fp = np.array(footsteps, dtype=float)
     n = fp.shape[0]
     ref = fp.copy() if nominal is None else np.asarray(nominal, dtype=float)
@@ -67,12 +71,19 @@ def shifted_footprints(
     frames = [np.array([h, [-h[1], h[0]]]) for h in (heading(ref, j) for j in range(n - 1))]
     delta = np.asarray(footprint, dtype=float) - fp[k + 1]
     fp[k + 1] = footprint
+    anchor = k + 1  # the last footprint the adapter placed
+    if footprint_next is not None and k + 2 < n:
+        delta = np.asarray(footprint_next, dtype=float) - fp[k + 2]
+        anchor = k + 2
     last = n - 1
     for j in range(k + 2, n):
-        share = (last - j) / (last - (k + 1))
         rot = frames[j - 1]
+        if j == anchor:
+            target = np.asarray(footprint_next, dtype=float)
+        else:
+            target = fp[j] + (last - j) / (last - anchor) * delta
         # In step j-1's walking frame (x ahead, y to the left; exact for +x).
-        here, prev, before = rot @ (fp[j] + share * delta), rot @ fp[j - 1], rot @ fp[j - 2]
+        here, prev, before = rot @ target, rot @ fp[j - 1], rot @ fp[j - 2]
         side = sides[j - 1]
         ahead = spec.step_length_forward
         if j == k + 2:
@@ -96,12 +107,13 @@ def adapted_plan(
     t_touchdown: float,
     spec: SteppingSpec,
     nominal: np.ndarray | None = None,
+    footprint_next: np.ndarray | None = None,
 ) -> DcmPlan:
     """``plan`` with step k ending at ``t_touchdown`` [s] and footprint k+1 at
-    ``footprint`` ``(2,)`` [m] (k + 1 < n), the rest as the module docstring says
-    (``nominal``: the footprints giving the walking directions, see
-    :func:`shifted_footprints`)."""
-    fp = shifted_footprints(plan.footsteps, k, footprint, spec, nominal)
+    ``footprint`` ``(2,)`` [m] (k + 1 < n), footprint k+2 at ``footprint_next`` if
+    given, the rest as the module docstring says (``nominal``: the footprints giving
+    the walking directions, see :func:`shifted_footprints`)."""
+    fp = shifted_footprints(plan.footsteps, k, footprint, spec, nominal, footprint_next)
     times = np.array(plan.step_times, dtype=float)
     times[k] = t_touchdown - plan.step_start(k)
     dcm_end = plan.dcm_end + (fp[-1] - plan.footsteps[-1])

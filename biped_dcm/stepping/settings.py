@@ -43,6 +43,12 @@ class SteppingSpec:
         weight_step: cost of moving the footprint from its nominal place [1/m^2].
         weight_time: cost of changing tau = e^(w T_left) from its nominal value [1].
         weight_offset: cost of a DCM offset at touch-down other than the plan's [1/m^2].
+        horizon: steps the adapter decides: 1 (the next footprint and the time left) or
+            2 (also the footprint after next, against the DCM offset at the end of the
+            next step); 1 where the plan has no second step.
+        weight_step_next: cost of moving the footprint after next [1/m^2] (horizon 2).
+        weight_offset_next: cost of a DCM offset at the end of the next step other than
+            the plan's [1/m^2] (horizon 2).
     """
 
     enabled: bool = False
@@ -58,6 +64,9 @@ class SteppingSpec:
     weight_step: float = 1.0
     weight_time: float = 0.01
     weight_offset: float = 10.0
+    horizon: int = 2
+    weight_step_next: float = 1.0
+    weight_offset_next: float = 10.0
 
     def period_ticks(self, dt: float) -> int:
         """``period`` in whole ticks of ``dt`` [s]."""
@@ -78,7 +87,12 @@ _BOUNDS = {
     "weight_step": (1e-6, 1e6, False, "1/m^2"),
     "weight_time": (1e-6, 1e6, False, ""),
     "weight_offset": (1e-6, 1e6, False, "1/m^2"),
+    "weight_step_next": (1e-6, 1e6, False, "1/m^2"),
+    "weight_offset_next": (1e-6, 1e6, False, "1/m^2"),
 }
+
+#: The horizons the adapter knows (steps decided ahead).
+HORIZONS = (1, 2)
 
 
 def parse_stepping(reader, dt: float) -> SteppingSpec:
@@ -99,6 +113,13 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
         values[name] = reader.number(
             name, getattr(d, name), low=low, strict_low=strict, high=high, unit=unit
         )
+    horizon = reader.raw("horizon", d.horizon)
+    if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon not in HORIZONS:
+        raise ScenarioError(
+            reader.path,
+            "stepping.horizon",
+            f"must be the integer 1 or 2 (steps decided ahead; got {horizon!r})",
+        )
     reader.done()
     if values["width_max"] < values["width_min"]:
         key = "width_max" if "width_max" in reader.given else "width_min"
@@ -116,7 +137,7 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
             f"must be a whole number (>= 1) of ticks of sim.dt = {dt:g} s "
             f"(got {values['period']:g})",
         )
-    return SteppingSpec(enabled=enabled, **values)
+    return SteppingSpec(enabled=enabled, horizon=horizon, **values)
 
 
 def stepping_resolved(spec: SteppingSpec) -> dict:

@@ -27,7 +27,7 @@ import numpy as np
 
 from biped_dcm.gait import gait_schedule
 from biped_dcm.planner import DcmPlan
-from biped_dcm.stepping.adapter import StepAdapter, StepDecision, StepProblem
+from biped_dcm.stepping.adapter import SecondStep, StepAdapter, StepDecision, StepProblem
 from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side
 from biped_dcm.stepping.settings import SteppingSpec
 from biped_dcm.swing import RetargetedSwing, SwingTrajectory
@@ -89,6 +89,7 @@ class SteppingStage:
         self.solve_time = 0.0
         self._step = -1
         self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self._second: SecondStep | None = None
         self._rows: dict[str, np.ndarray] | None = None
 
     def _begin(self, k: int) -> None:
@@ -98,6 +99,21 @@ class SteppingStage:
         b = plan.dcm_at_step_start[k + 1] - u
         contacts = gait_schedule(plan, self.stance_width).steps[k]
         self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
+        self._second = None
+        if self.spec.horizon >= 2 and k + 2 < plan.n_steps:
+            ref = self.nominal.footsteps
+            h2 = heading(ref, k + 1)
+            u2 = np.array(plan.footsteps[k + 2])
+            self._second = SecondStep(
+                footprint_nominal=u2,
+                offset_nominal=plan.dcm_at_step_start[k + 2] - u2,
+                duration=float(plan.step_times[k + 1]),
+                double_support=float(plan.double_support),
+                stance=np.array(plan.footsteps[k]),
+                side=lateral_side(ref, k + 1),
+                heading=h2,
+                ahead=float(h2 @ (ref[k + 2] - ref[k + 1])),
+            )
         start = np.array([*contacts.swing_from, 0.0])
         self.swing = SwingTrajectory(
             start,
@@ -153,6 +169,7 @@ class SteppingStage:
             time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
             time_max=t_td_nom - t,
             heading=heading(self.nominal.footsteps, k),
+            second=self._second,
         )
         self.solves += 1
         try:
@@ -166,11 +183,13 @@ class SteppingStage:
         self.last = (problem, decision)
         dt = self.dt
         t_new = max(round((t + decision.time_left) / dt), tick + 1) * dt
-        u = decision.footprint
+        u, u2 = decision.footprint, decision.footprint_next
         moved = float(np.hypot(*(u - plan.footsteps[k + 1])))
+        if u2 is not None:
+            moved = max(moved, float(np.hypot(*(u2 - plan.footsteps[k + 2]))))
         if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt:
             return None
-        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps)
+        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps, u2)
         self.swing = RetargetedSwing(self.swing, t, np.array([u[0], u[1], 0.0]), t_new)
         self.plan = new
         self.decisions.append((t, k, u.copy(), t_new))
@@ -179,10 +198,14 @@ class SteppingStage:
     def describe_last(self) -> str:
         """One line for the recording's events: the last re-plan."""
         t, k, u, t_td = self.decisions[-1]
-        return (
+        text = (
             f"step adjustment: footprint {k + 1} to ({u[0]:.3f}, {u[1]:.3f}) m, "
             f"touch-down at {t_td:.3f} s"
         )
+        if self.last is not None and self.last[1].footprint_next is not None:
+            u2 = self.plan.footsteps[k + 2]
+            text += f"; footprint {k + 2} to ({u2[0]:.3f}, {u2[1]:.3f}) m"
+        return text
 
     def register_channels(self, rec) -> None:
         """The recording's step-adjustment drawings (docs/stepping.md): every footprint
