@@ -185,6 +185,9 @@ KNOWN = {
         "weight_step",
         "weight_time",
         "weight_offset",
+        "horizon",
+        "weight_step_next",
+        "weight_offset_next",
     ],
 }  # fmt: skip
 
@@ -247,6 +250,9 @@ EDGES = {
     ("stepping", "weight_step"): [1e-6, 1e6],
     ("stepping", "weight_time"): [1e-6, 1e6],
     ("stepping", "weight_offset"): [1e-6, 1e6],
+    ("stepping", "horizon"): [1, 2],
+    ("stepping", "weight_step_next"): [1e-6, 1e6],
+    ("stepping", "weight_offset_next"): [1e-6, 1e6],
 }
 
 

@@ -223,7 +223,9 @@ class StepAdapter:
     def second_step_map(self, q: SecondStep) -> tuple[float, float]:
         """``(A, B)`` of the DCM at the end of the next step, xi2 = A xi1 + B u1 +
         (1 - A - B) p, p the stance footprint, xi1 the DCM at the touch-down: the ZMP
-        ramps from p to u1 over the double support D, then rests on u1 for T2 - D."""
+        ramps from p to u1 over the double support D, then rests on u1 for T2 - D.
+        A = e^(w T2); B = 1 - e^(w (T2 - D)) (e^(w D) - 1) / (w D) (1 - e^(w T2) without
+        double support)."""
         w = self.omega
         D = float(q.double_support)
         s2 = math.exp(w * (float(q.duration) - D))
@@ -263,6 +265,9 @@ class StepAdapter:
         e = np.asarray(p.dcm, dtype=float) - c
         ps = np.asarray(q.stance, dtype=float)
         A, B = self.second_step_map(q)
+        iA = math.exp(-w * float(q.duration))  # 1 / A
+        D = float(q.double_support)
+        bA = iA - (math.expm1(w * D) / (w * D) * math.exp(-w * D) if D > 0.0 else 1.0)  # B / A
         z2, I2 = np.zeros((2, 1)), np.eye(2)
         # Least-squares terms (weight, M (k, 5), m (k,)): weight |M x - m|^2.
         terms = [
@@ -273,9 +278,11 @@ class StepAdapter:
             # b1 = c + tau e - u1
             (s.weight_offset, np.hstack([-I2, e[:, None], 0 * I2]),
              np.asarray(p.offset_nominal) - c),
-            # b2 = xi2 - u2 = A (c + tau e) + B u1 + (1 - A - B) p - u2
-            (s.weight_offset_next / (A * A), np.hstack([B * I2, A * e[:, None], -I2]),
-             np.asarray(q.offset_nominal) - A * c - (1.0 - A - B) * ps),
+            # b2 = xi2 - u2 = A (c + tau e) + B u1 + (1 - A - B) p - u2, referred back to
+            # the touch-down (divided by A = e^(w T2), its growth over the next step);
+            # written with 1/A and B/A, finite however long the step.
+            (s.weight_offset_next, np.hstack([bA * I2, e[:, None], -iA * I2]),
+             iA * np.asarray(q.offset_nominal) - c - (iA - 1.0 - bA) * ps),
         ]  # fmt: skip
         G = sum(wt * M.T @ M for wt, M, _ in terms)
         a = sum(wt * M.T @ m for wt, M, m in terms)

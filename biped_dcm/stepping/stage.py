@@ -177,7 +177,10 @@ class SteppingStage:
         except ValueError:
             self.failures += 1
             return None
-        if not (np.all(np.isfinite(decision.footprint)) and math.isfinite(decision.time_left)):
+        finite = np.all(np.isfinite(decision.footprint)) and math.isfinite(decision.time_left)
+        if decision.footprint_next is not None:
+            finite = finite and np.all(np.isfinite(decision.footprint_next))
+        if not finite:
             self.failures += 1
             return None
         self.last = (problem, decision)
