@@ -26,10 +26,22 @@ intervals, one QP is solved with tau restricted to each, and the cheapest answer
 b is eliminated with (1): each QP has three variables (u_x, u_y, tau), box and four
 speed rows, solved by quadprog (microseconds).
 
+Two steps ahead (``[stepping] horizon = 2``, where the plan has a step after the next,
+:class:`SecondStep`). The footprint after next u2 (2,) joins the variables. Over the
+next step (duration T2, double support D: the ZMP ramps from the stance footprint p to
+u, then rests on u) the DCM at its end is xi2 = A xi(T) + B u + (1 - A - B) p
+(:meth:`StepAdapter.second_step_map`, A = e^(w T2)), linear for the fixed T2, and
+b2 = xi2 - u2. The cost gains w_u2 |u2 - u2_nom|^2 + w_b2 |b2 - b2_nom|^2 / A^2 (the
+end offset referred back to the touch-down, so that w_b2 weighs the same kind of
+error as w_b); u2 lies in the step box from u on the other side (never under or
+across it), no further ahead of u than the plan's step there, and within the legs'
+span from p (an inscribed polygon). Five variables, the same four pieces of the time
+range; where the two-step limits cannot all hold, the one-step QP decides.
+
 How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
 not every tick: the measured DCM changes little in 10 ms outside a push (under a
 push the decision follows it within a period), while one decision (four quadprog
-solves from Python) costs some 150 us and the re-plan it may bring (the backward
+solves from Python) costs some 150 us (twice that over two steps) and the re-plan it may bring (the backward
 recursion over all footprints) some 300 us. At 10 ms that is at most ~45 us a tick
 while the feet are stepping out of a push, and ~3 us a tick averaged over a run with
 one push (scripts/bench.py); outside pushes only the ankle check of

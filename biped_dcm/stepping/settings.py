@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from biped_dcm.errors import ScenarioError
+from biped_dcm.scenario_reader import show
 
 #: The longest distance between consecutive footprints the robot's legs span [m] (the
 #: plan's own bound, scenario.ROBOT_MAX_STEP; kept here so the module stands alone,
@@ -115,10 +116,8 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
         )
     horizon = reader.raw("horizon", d.horizon)
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon not in HORIZONS:
-        raise ScenarioError(
-            reader.path,
-            "stepping.horizon",
-            f"must be the integer 1 or 2 (steps decided ahead; got {horizon!r})",
+        raise reader.fail(
+            "horizon", f"must be the integer 1 or 2 (steps decided ahead; got {show(horizon)})"
         )
     reader.done()
     if values["width_max"] < values["width_min"]:
