@@ -41,10 +41,11 @@ range; where the two-step limits cannot all hold, the one-step QP decides.
 How often it runs. The loop calls it every ``[stepping] period`` (10 ms by default),
 not every tick: the measured DCM changes little in 10 ms outside a push (under a
 push the decision follows it within a period), while one decision (four quadprog
-solves from Python) costs some 150 us (twice that over two steps) and the re-plan it may bring (the backward
-recursion over all footprints) some 300 us. At 10 ms that is at most ~45 us a tick
-while the feet are stepping out of a push, and ~3 us a tick averaged over a run with
-one push (scripts/bench.py); outside pushes only the ankle check of
+solves from Python) costs some 150 us (twice that over two steps) and the re-plan it
+may bring (the backward recursion over all footprints) some 300 us. At 10 ms that is
+at most ~45 us a tick while the feet are stepping out of a push, and ~3 us a tick
+averaged over a run with one push (scripts/bench.py); outside pushes only the ankle
+check of
 :mod:`~biped_dcm.stepping.stage` runs.
 """
 

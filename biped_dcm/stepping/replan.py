@@ -2,12 +2,12 @@
 
 Pure numpy. Step k's next footprint becomes u and its end time t_td (with the two-step
 horizon, footprint k+2 becomes the adapter's u2, and "after u" below reads "after
-u2"); the later steps keep their durations. The footprints after u shift with it by a
-share that falls linearly to zero at the last footprint, so that the robot still ends standing where
-the plan ended; each shifted footprint is then kept inside the step limits from its
-predecessor, and the one after u no further ahead of u than the plan's own step there
-(shifted less than u, it would otherwise make a longer stride than planned while the
-COM is still where the push left it). The DCM reference of the whole plan is
+u2"); the later steps keep their durations. The footprints after u shift with it by
+a share that falls linearly to zero at the last footprint, so that the robot still
+ends standing where the plan ended; each shifted footprint is then kept inside the
+step limits from its predecessor, and the one after u no further ahead of u than the
+plan's own step there (shifted less than u, it would otherwise make a longer stride
+than planned while the COM is still where the push left it). The DCM reference of the whole plan is
 recomputed by the paper's backward recursion (eq. 12,
 :class:`~biped_dcm.planner.DcmPlan`) from the new footprints and step times, with the
 plan's own end DCM (moved with the last footprint, if it moved) and initial COM.

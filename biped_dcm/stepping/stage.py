@@ -11,7 +11,9 @@ Per tick, in single support of a step k that has a next footprint (k + 1 < n), e
 2. Otherwise the adapter (:class:`~.adapter.StepAdapter`) decides footprint k+1 and
    the touch-down time, assuming the CoP held at the stance footprint plus d clipped
    to that share, against the step's nominal footprint, time and DCM offset (those of
-   the plan when the step's single support began).
+   the plan when the step's single support began); with ``horizon = 2`` and a step
+   after the next in the plan, also footprint k+2, against the plan's DCM offset at the
+   end of step k+1.
 3. If the decision moves the footprint more than 1 mm or the touch-down by a tick, the
    plan is re-made (:func:`~.replan.adapted_plan`) and the swing re-aimed
    (:class:`~biped_dcm.swing.RetargetedSwing`); the new plan is returned for the loop,
