@@ -218,8 +218,11 @@ enabled = {enabled}
 """
 
 
-def _lip_run(kind: str, impulse: float, angle: float, start: float, enabled: bool):
-    sc = parse_scenario(tomllib.loads(LIP_WALK.format(kind=kind, enabled=str(enabled).lower())))
+def _lip_run(
+    kind: str, impulse: float, angle: float, start: float, enabled: bool, horizon: int = 2
+):
+    text = LIP_WALK.format(kind=kind, enabled=str(enabled).lower()) + f"horizon = {horizon}\n"
+    sc = parse_scenario(tomllib.loads(text))
     a = math.radians(angle)
     push = PushSpec(start, 0.1, (10 * impulse * math.cos(a), 10 * impulse * math.sin(a)))
     sc = dataclasses.replace(sc, pushes=(push,))
@@ -237,19 +240,24 @@ def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm(kind, start, angle):
     assert result["pushes"][0]["recovered_at"] is not None
 
 
+@pytest.mark.parametrize("horizon", [1, 2])
 @pytest.mark.parametrize("kind", ["end_of_step", "tracking"])
-def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind):
+def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon):
     """15 N s forward at 40 % of the second step: a fall with the plan's footprints, a
-    recovery with step adjustment, ending at the plan's last footprint."""
+    recovery with step adjustment. Over one step the walk ends at the plan's last
+    footprint (the step onto it is not the one adapted); over two, the step before the
+    last one also places the last footprint, and the walk ends there, the DCM on it."""
     log, _ = _lip_run(kind, 15.0, 0.0, 1.4, False)
     assert log.fell
-    log, result = _lip_run(kind, 15.0, 0.0, 1.4, True)
+    log, result = _lip_run(kind, 15.0, 0.0, 1.4, True, horizon)
     assert not log.fell
     assert result["pushes"][0]["recovered_at"] is not None
     assert result["metrics"]["step_adjustment_max"] > 0.05
-    np.testing.assert_allclose(log.plan.footsteps[-1], SECTION4[-1])
+    if horizon == 1:
+        np.testing.assert_allclose(log.plan.footsteps[-1], SECTION4[-1])
     assert log.plan.step_times[1] < 1.0
     assert result["metrics"]["dcm_error_final"] < 0.01
+    np.testing.assert_allclose(log.plan.dcm_end, log.plan.footsteps[-1], atol=1e-12)
 
 
 class _KeepingRecorder(NullRecorder):
