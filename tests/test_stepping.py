@@ -48,8 +48,10 @@ def _problem(rng, **over) -> StepProblem:
 def _closed_form(spec: SteppingSpec, p: StepProblem) -> np.ndarray:
     """The equality-constrained QP in its five variables (u, tau, b), solved from its
     KKT system: min w_u |u - u_n|^2 + w_t (tau - tau_n)^2 + w_b |b - b_n|^2 subject to
-    u + b - tau (xi - c) = c. Returns (u_x, u_y, tau, b_x, b_y)."""
-    e = p.dcm - p.cop
+    gamma u + b - beta tau (xi - c) = gamma c (beta = gamma = 1 without a double support:
+    u + b = c + tau (xi - c)). Returns (u_x, u_y, tau, b_x, b_y)."""
+    beta, gamma = StepAdapter(spec, OMEGA).offset_map(p.double_support)
+    e = beta * (p.dcm - p.cop)
     H = np.diag([spec.weight_step] * 2 + [spec.weight_time] + [spec.weight_offset] * 2)
     g = np.concatenate(
         [
@@ -58,12 +60,51 @@ def _closed_form(spec: SteppingSpec, p: StepProblem) -> np.ndarray:
             spec.weight_offset * p.offset_nominal,
         ]
     )
-    A = np.array([[1.0, 0.0, -e[0], 1.0, 0.0], [0.0, 1.0, -e[1], 0.0, 1.0]])
+    A = np.array([[gamma, 0.0, -e[0], 1.0, 0.0], [0.0, gamma, -e[1], 0.0, 1.0]])
     K = np.block([[H, A.T], [A, np.zeros((2, 2))]])
-    return np.linalg.solve(K, np.concatenate([g, p.cop]))[:5]
+    return np.linalg.solve(K, np.concatenate([g, gamma * p.cop]))[:5]
 
 
-def test_qp_equals_its_closed_form_where_no_constraint_is_active():
+def _dcm_through_the_ramp(xi0, c, u, t_left: float, d: float, n: int = 2000) -> np.ndarray:
+    """RK4 integration of xi' = w (xi - p): p = c for ``t_left``, then from c to u linearly
+    over ``d``; each piece on its own grid (RK4 loses its order across the kink)."""
+    xi = np.array(xi0, dtype=float)
+    for length, ramp in ((t_left, False), (d, True)):
+        if length <= 0.0:
+            continue
+        h = length / n
+
+        def cop(s: float, ramp: bool = ramp, length: float = length) -> np.ndarray:
+            return c + (u - c) * (s / length) if ramp else c
+
+        for i in range(n):
+            s = i * h
+            k1 = OMEGA * (xi - cop(s))
+            k2 = OMEGA * (xi + 0.5 * h * k1 - cop(s + 0.5 * h))
+            k3 = OMEGA * (xi + 0.5 * h * k2 - cop(s + 0.5 * h))
+            k4 = OMEGA * (xi + h * k3 - cop(s + h))
+            xi = xi + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return xi
+
+
+def test_offset_map_matches_the_integrated_dcm_through_the_double_support():
+    """b = beta tau (xi - c) + gamma (c - u) is the DCM at the end of a double support
+    (CoP from c to u linearly over D) less u, against RK4 integration of xi' = w (xi - p)
+    from the CoP held at c for T_left, then the ramp."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(11)
+    for d in (0.0, 0.05, 0.2, 0.35):
+        beta, gamma = adapter.offset_map(d)
+        for _ in range(5):
+            xi0, c, u = rng.uniform(-0.3, 0.3, (3, 2))
+            t_left = rng.uniform(0.05, 0.6)
+            xi = _dcm_through_the_ramp(xi0, c, u, t_left, d)
+            tau = math.exp(OMEGA * t_left)
+            np.testing.assert_allclose(beta * tau * (xi0 - c) + gamma * (c - u), xi - u, atol=1e-8)
+
+
+@pytest.mark.parametrize("double_support", [0.0, 0.2])
+def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support):
     """With limits far away the QP's answer is the KKT solution of the 5-variable
     problem (independent of the adapter's elimination of b); the case is checked to
     have no constraint active."""
@@ -79,7 +120,13 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active():
     rng = np.random.default_rng(3)
     checked = 0
     for _ in range(50):
-        p = _problem(rng, time_min=0.01, time_max=2.0, swing=np.array([0.6, 0.0]))
+        p = _problem(
+            rng,
+            time_min=0.01,
+            time_max=2.0,
+            swing=np.array([0.6, 0.0]),
+            double_support=double_support,
+        )
         x = _closed_form(wide, p)
         low, high = adapter.box(p.stance, p.side)
         tau_lo, tau_hi = adapter.tau_bounds(p.time_min, p.time_max)
@@ -89,7 +136,11 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active():
         d = adapter.solve(p)
         np.testing.assert_allclose(d.footprint, x[:2], atol=1e-9)
         np.testing.assert_allclose(d.tau, x[2], rtol=1e-9)
-        np.testing.assert_allclose(d.offset, x[3:], atol=1e-9)
+        beta, gamma = adapter.offset_map(double_support)
+        e = p.dcm - p.cop
+        np.testing.assert_allclose(d.offset, p.cop + d.tau * e - d.footprint, atol=1e-12)
+        end = beta * d.tau * e + gamma * (p.cop - d.footprint)
+        np.testing.assert_allclose(end, x[3:], atol=1e-9)
         checked += 1
     assert checked >= 20
 
@@ -109,6 +160,7 @@ def test_limits_never_violated_on_random_problems():
             footprint_nominal=p.stance + [0.3, side * 0.3],
             swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
             dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
+            double_support=rng.choice([0.0, 0.2]),
         )
         try:
             d = adapter.solve(p)
@@ -244,17 +296,19 @@ def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm(kind, start, angle):
 @pytest.mark.parametrize("kind", ["end_of_step", "tracking"])
 def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon):
     """15 N s forward at 40 % of the second step: a fall with the plan's footprints, a
-    recovery with step adjustment. Over one step the walk ends at the plan's last
-    footprint (the step onto it is not the one adapted); over two, the step before the
-    last one also places the last footprint, and the walk ends there, the DCM on it."""
+    recovery with step adjustment. The walk ends standing with the DCM on its last
+    footprint, which the last steps may have placed short of the plan's (the robot comes
+    out of the recovery slower than planned and the adapter places the feet under its
+    DCM: measured 0.11 to 0.15 m short), never beyond it."""
     log, _ = _lip_run(kind, 15.0, 0.0, 1.4, False)
     assert log.fell
     log, result = _lip_run(kind, 15.0, 0.0, 1.4, True, horizon)
     assert not log.fell
     assert result["pushes"][0]["recovered_at"] is not None
     assert result["metrics"]["step_adjustment_max"] > 0.05
-    if horizon == 1:
-        np.testing.assert_allclose(log.plan.footsteps[-1], SECTION4[-1])
+    short = SECTION4[-1][0] - log.plan.footsteps[-1][0]
+    assert 0.0 <= short <= 0.15
+    assert abs(log.plan.footsteps[-1][1] - SECTION4[-1][1]) <= 0.05
     assert log.plan.step_times[1] < 1.0
     assert result["metrics"]["dcm_error_final"] < 0.01
     np.testing.assert_allclose(log.plan.dcm_end, log.plan.footsteps[-1], atol=1e-12)
@@ -386,9 +440,13 @@ def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
     """The equality-constrained two-step QP in its nine variables (u1, tau, b1, u2,
     b2), solved from its KKT system: min w_u |u1 - u1_n|^2 + w_t (tau - tau_n)^2 +
     w_b |b1 - b1_n|^2 + w_u2 |u2 - u2_n|^2 + w_b2 |b2 - b2_n|^2 / A^2 subject to
-    u1 + b1 - tau e = c and b2 + u2 - B u1 - A tau e = A c + (1 - A - B) p."""
+    gamma u1 + b1 - E tau e = gamma c and
+    b2 + gamma u2 - (E B - E + gamma) u1 - E A tau e = E A c + E (1 - A - B) p
+    (the offsets at the end of the double supports after the touch-downs; E = gamma = 1
+    without them: u1 + b1 - tau e = c, b2 + u2 - B u1 - A tau e = A c + (1 - A - B) p)."""
     s, q = adapter.spec, p.second
     A, B = adapter.second_step_map(q)
+    E, gamma = adapter.offset_map(p.double_support)
     e = p.dcm - p.cop
     H = np.diag(
         [s.weight_step] * 2
@@ -407,19 +465,20 @@ def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
         ]
     )
     Aeq = np.zeros((4, 9))
-    Aeq[0:2, 0:2] = np.eye(2)
-    Aeq[0:2, 2] = -e
+    Aeq[0:2, 0:2] = gamma * np.eye(2)
+    Aeq[0:2, 2] = -E * e
     Aeq[0:2, 3:5] = np.eye(2)
-    Aeq[2:4, 0:2] = -B * np.eye(2)
-    Aeq[2:4, 2] = -A * e
-    Aeq[2:4, 5:7] = np.eye(2)
+    Aeq[2:4, 0:2] = -(E * B - E + gamma) * np.eye(2)
+    Aeq[2:4, 2] = -E * A * e
+    Aeq[2:4, 5:7] = gamma * np.eye(2)
     Aeq[2:4, 7:9] = np.eye(2)
-    rhs = np.concatenate([p.cop, A * p.cop + (1 - A - B) * q.stance])
+    rhs = np.concatenate([gamma * p.cop, E * A * p.cop + E * (1 - A - B) * q.stance])
     K = np.block([[H, Aeq.T], [Aeq, np.zeros((4, 4))]])
     return np.linalg.solve(K, np.concatenate([g, rhs]))[:9]
 
 
-def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active():
+@pytest.mark.parametrize("double_support", [0.0, 0.2])
+def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active(double_support):
     """With the limits far away the two-step QP's answer is the KKT solution of the
     nine-variable problem; the cases are checked to have no constraint active."""
     wide = SteppingSpec(
@@ -439,6 +498,7 @@ def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active():
             p,
             second=_second(rng, p, duration=rng.uniform(0.5, 1.2), ahead=LEG_SPAN),
             dcm=p.stance + rng.uniform([-0.02, -0.06], [0.06, 0.02]),
+            double_support=double_support,
         )
         x = _two_step_closed_form(adapter, p)
         u1, tau, u2 = x[:2], x[2], x[5:7]
@@ -459,9 +519,15 @@ def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active():
         assert d.footprint_next is not None
         np.testing.assert_allclose(d.footprint, u1, atol=1e-8)
         np.testing.assert_allclose(d.tau, tau, rtol=1e-8)
-        np.testing.assert_allclose(d.offset, x[3:5], atol=1e-8)
         np.testing.assert_allclose(d.footprint_next, u2, atol=1e-8)
-        np.testing.assert_allclose(d.offset_next, x[7:9], atol=1e-7)
+        # The decision's offsets are at the touch-downs; the QP's at the ends of the
+        # double supports after them, (2) of the adapter.
+        E, gamma = adapter.offset_map(double_support)
+        xi1 = p.cop + d.tau * (p.dcm - p.cop)
+        xi2 = d.footprint_next + d.offset_next
+        np.testing.assert_allclose(d.footprint + d.offset, xi1, atol=1e-12)
+        np.testing.assert_allclose(E * (xi1 - p.cop) + gamma * (p.cop - u1), x[3:5], atol=1e-8)
+        np.testing.assert_allclose(E * (xi2 - u1) + gamma * (u1 - u2), x[7:9], atol=1e-7)
         checked += 1
     assert checked >= 50
 
@@ -484,6 +550,7 @@ def test_two_step_limits_never_violated_on_random_problems():
             footprint_nominal=p.stance + [0.3, side * 0.3],
             swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
             dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
+            double_support=rng.choice([0.0, 0.2]),
         )
         p = dataclasses.replace(p, second=_second(rng, p, heading=h2, ahead=rng.uniform(0.0, 0.5)))
         try:

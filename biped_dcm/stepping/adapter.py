@@ -9,11 +9,19 @@ constant). With tau = e^(w T_left) the touch-down condition
     u + b = c + tau (xi - c)                                          (1)
 
 is linear in the next footprint u (2,), tau and the DCM offset b (2,) at touch-down.
-The adapter minimises
+The offset the adapter judges is the one at the end of the double support after the
+touch-down (length D, the CoP moving linearly from c onto u): integrating over that
+ramp,
+
+    b = xi(T + D) - u = E tau (xi - c) + gamma (c - u),
+    E = e^(w D), gamma = (E - 1) / (w D)                              (2)
+
+(:meth:`StepAdapter.offset_map`; E = gamma = 1, b = xi(T) - u, without a double
+support), against the plan's own offset at that moment. The adapter minimises
 
     J = w_u |u - u_nom|^2 + w_t (tau - tau_nom)^2 + w_b |b - b_nom|^2
 
-subject to (1) and to the leg's limits: u in the step box (length forward / backward
+subject to (2) and to the leg's limits: u in the step box (length forward / backward
 along the walking direction, width min / max across it to the swing side of the stance
 foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
@@ -23,7 +31,7 @@ With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord
 which lies below it, so the linear bound it imposes is never looser than the true one.
 To keep the chord close, the range of T_left is cut into :data:`TIME_PIECES` equal
 intervals, one QP is solved with tau restricted to each, and the cheapest answer wins.
-b is eliminated with (1): each QP has three variables (u_x, u_y, tau), box and four
+b is eliminated with (2): each QP has three variables (u_x, u_y, tau), box and four
 speed rows, solved by quadprog (microseconds).
 
 Two steps ahead (``[stepping] horizon = 2``, where the plan has a step after the next,
@@ -31,7 +39,8 @@ Two steps ahead (``[stepping] horizon = 2``, where the plan has a step after the
 next step (duration T2, double support D: the ZMP ramps from the stance footprint p to
 u, then rests on u) the DCM at its end is xi2 = A xi(T) + B u + (1 - A - B) p
 (:meth:`StepAdapter.second_step_map`, A = e^(w T2)), linear for the fixed T2, and
-b2 = xi2 - u2. The cost gains w_u2 |u2 - u2_nom|^2 + w_b2 |b2 - b2_nom|^2 / A^2 (the
+b2 = E (xi2 - u) + gamma (u - u2), the offset at the end of the double support after
+u2's touch-down, by (2). The cost gains w_u2 |u2 - u2_nom|^2 + w_b2 |b2 - b2_nom|^2 / A^2 (the
 end offset referred back to the touch-down, so that w_b2 weighs the same kind of
 error as w_b); u2 lies in the step box from u on the other side (never under or
 across it), no further ahead of u than the plan's step there, and within the legs'
@@ -79,11 +88,15 @@ class StepProblem:
         cop: CoP the adapter assumes held for the rest of the step ``(2,)`` (c of (1)).
         swing: swing sole's position now ``(2,)``.
         footprint_nominal: u_nom ``(2,)``.
-        offset_nominal: b_nom ``(2,)``, the plan's DCM at touch-down minus u_nom.
+        offset_nominal: b_nom ``(2,)``, the plan's DCM at the end of the double support
+            after the touch-down minus u_nom (at the touch-down without one).
         time_nominal: T_left the plan gives [s] (tau_nom = e^(w T_left)).
         time_min: shortest T_left allowed [s]; time_max: longest [s].
         heading: the walking direction ``(2,)``, unit: the step box's length is along
             it, its width across (+x by default).
+        second: the step after the next, for the two-step horizon, or None.
+        double_support: D [s] of the double support after each touch-down (the offsets
+            are judged at its end, (2)); 0: none.
     """
 
     stance: np.ndarray
@@ -98,6 +111,7 @@ class StepProblem:
     time_max: float
     heading: np.ndarray = field(default_factory=lambda: WORLD_FORWARD.copy())
     second: SecondStep | None = None
+    double_support: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -106,8 +120,8 @@ class SecondStep:
 
     Attributes:
         footprint_nominal: u2_nom ``(2,)``, the plan's footprint after next.
-        offset_nominal: b2_nom ``(2,)``, the plan's DCM at the end of the next step
-            minus u2_nom.
+        offset_nominal: b2_nom ``(2,)``, the plan's DCM at the end of the double support
+            after the next step (at its end without one) minus u2_nom.
         duration: the next step's duration T2 [s] (double support included).
         double_support: its double support D [s] (the ZMP ramps from the stance
             footprint to u1 over it, as in the plan), 0 <= D < T2.
@@ -184,6 +198,24 @@ class StepAdapter:
         low = np.array([st[0] - s.step_length_backward, y[0]])
         high = np.array([st[0] + s.step_length_forward, y[1]])
         return low, high
+
+    def offset_map(self, double_support: float) -> tuple[float, float]:
+        """``(E, gamma)`` of (2): the DCM offset at the end of a double support of
+        ``double_support`` [s] after a touch-down, b = E (xi(T) - c) + gamma (c - u), the
+        CoP moving linearly from c onto u over it; ``(1, 1)`` without one (b = xi(T) - u,
+        (1))."""
+        w, d = self.omega, float(double_support)
+        if d <= 0.0:
+            return 1.0, 1.0
+        return math.exp(w * d), math.expm1(w * d) / (w * d)
+
+    def capture_point(self, p: StepProblem, tau: float) -> np.ndarray:
+        """The footprint ``(2,)`` that gives the nominal offset with the touch-down at
+        ``tau`` (where the recording's capture line runs)."""
+        grow, gamma = self.offset_map(p.double_support)
+        c = np.asarray(p.cop, dtype=float)
+        e = np.asarray(p.dcm, dtype=float) - c
+        return c + (grow * tau * e - np.asarray(p.offset_nominal, dtype=float)) / gamma
 
     def tau_bounds(self, time_min: float, time_max: float) -> tuple[float, float]:
         """``(tau_lo, tau_hi)`` for T_left in [time_min, time_max] [s]."""
@@ -274,6 +306,7 @@ class StepAdapter:
     def _solve_two(self, p: StepProblem) -> StepDecision:
         """The two-step QP (module docstring), x = (u1_x, u1_y, tau, u2_x, u2_y)."""
         s, w, q = self.spec, self.omega, p.second
+        grow, gamma = self.offset_map(p.double_support)
         c = np.asarray(p.cop, dtype=float)
         e = np.asarray(p.dcm, dtype=float) - c
         ps = np.asarray(q.stance, dtype=float)
@@ -288,14 +321,17 @@ class StepAdapter:
             (s.weight_time, np.array([[0.0, 0.0, 1.0, 0.0, 0.0]]),
              np.array([math.exp(w * p.time_nominal)])),
             (s.weight_step_next, np.hstack([0 * I2, z2, I2]), np.asarray(q.footprint_nominal)),
-            # b1 = c + tau e - u1
-            (s.weight_offset, np.hstack([-I2, e[:, None], 0 * I2]),
-             np.asarray(p.offset_nominal) - c),
-            # b2 = xi2 - u2 = A (c + tau e) + B u1 + (1 - A - B) p - u2, referred back to
-            # the touch-down (divided by A = e^(w T2), its growth over the next step);
-            # written with 1/A and B/A, finite however long the step.
-            (s.weight_offset_next, np.hstack([bA * I2, e[:, None], -iA * I2]),
-             iA * np.asarray(q.offset_nominal) - c - (iA - 1.0 - bA) * ps),
+            # b1 = E tau e + gamma (c - u1) (2)
+            (s.weight_offset, np.hstack([-gamma * I2, grow * e[:, None], 0 * I2]),
+             np.asarray(p.offset_nominal) - gamma * c),
+            # b2 = E (xi2 - u1) + gamma (u1 - u2) (2) at the end of the double support
+            # after u2's touch-down, xi2 = A (c + tau e) + B u1 + (1 - A - B) p, referred
+            # back to the touch-down of u1 (divided by A = e^(w T2), its growth over the
+            # next step); written with 1/A and B/A, finite however long the step.
+            (s.weight_offset_next,
+             np.hstack([(grow * (bA - iA) + gamma * iA) * I2, grow * e[:, None],
+                        -gamma * iA * I2]),
+             iA * np.asarray(q.offset_nominal) - grow * c - grow * (iA - 1.0 - bA) * ps),
         ]  # fmt: skip
         G = sum(wt * M.T @ M for wt, M, _ in terms)
         a = sum(wt * M.T @ m for wt, M, m in terms)
@@ -340,20 +376,29 @@ class StepAdapter:
         """The one-step QP (module docstring)."""
         s, w = self.spec, self.omega
         wu, wt, wb = s.weight_step, s.weight_time, s.weight_offset
+        grow, gamma = self.offset_map(p.double_support)
         c = np.asarray(p.cop, dtype=float)
         e = np.asarray(p.dcm, dtype=float) - c
-        r = c - np.asarray(p.offset_nominal, dtype=float)
+        eg = grow * e
+        r = gamma * c - np.asarray(p.offset_nominal, dtype=float)
         un = np.asarray(p.footprint_nominal, dtype=float)
         tn = math.exp(w * p.time_nominal)
-        # J / 2 with b = r + tau e - u (1): 1/2 x'Gx - a'x, x = (u_x, u_y, tau).
+        # J / 2 with b - b_nom = r + tau E e - gamma u (2): 1/2 x'Gx - a'x, x = (u, tau).
+        g2 = wb * gamma * gamma
         G = np.array(
             [
-                [wu + wb, 0.0, -wb * e[0]],
-                [0.0, wu + wb, -wb * e[1]],
-                [-wb * e[0], -wb * e[1], wt + wb * float(e @ e)],
+                [wu + g2, 0.0, -wb * gamma * eg[0]],
+                [0.0, wu + g2, -wb * gamma * eg[1]],
+                [-wb * gamma * eg[0], -wb * gamma * eg[1], wt + wb * float(eg @ eg)],
             ]
         )
-        a = np.array([wu * un[0] + wb * r[0], wu * un[1] + wb * r[1], wt * tn - wb * float(e @ r)])
+        a = np.array(
+            [
+                wu * un[0] + wb * gamma * r[0],
+                wu * un[1] + wb * gamma * r[1],
+                wt * tn - wb * float(eg @ r),
+            ]
+        )
         low, high = self.box(p.stance, p.side, p.heading)
         rot = self.frame(p.heading)
         t_lo, t_hi = min(p.time_min, p.time_max), p.time_max

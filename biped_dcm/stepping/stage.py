@@ -93,12 +93,15 @@ class SteppingStage:
         self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._second: SecondStep | None = None
         self._rows: dict[str, np.ndarray] | None = None
+        self._ds = 0.0
 
     def _begin(self, k: int) -> None:
         """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
         plan = self.plan
         u = np.array(plan.footsteps[k + 1])
-        b = plan.dcm_at_step_start[k + 1] - u
+        # The offsets are judged at the end of the double support after each touch-down.
+        self._ds = ds = plan.double_support
+        b = plan.dcm(plan.step_start(k + 1) + ds) - u
         contacts = gait_schedule(plan, self.stance_width).steps[k]
         self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
         self._second = None
@@ -108,7 +111,7 @@ class SteppingStage:
             u2 = np.array(plan.footsteps[k + 2])
             self._second = SecondStep(
                 footprint_nominal=u2,
-                offset_nominal=plan.dcm_at_step_start[k + 2] - u2,
+                offset_nominal=plan.dcm(plan.step_start(k + 2) + ds) - u2,
                 duration=float(plan.step_times[k + 1]),
                 double_support=float(plan.double_support),
                 stance=np.array(plan.footsteps[k]),
@@ -172,6 +175,7 @@ class SteppingStage:
             time_max=t_td_nom - t,
             heading=heading(self.nominal.footsteps, k),
             second=self._second,
+            double_support=self._ds,
         )
         self.solves += 1
         try:
@@ -244,10 +248,9 @@ class SteppingStage:
             ) @ self.adapter.frame(problem.heading)  # walking frame -> world
             rows["region"][tick] = np.column_stack([corners, np.full(4, 0.004)]).ravel()
             # The capture line: where the footprint would put the DCM offset at its nominal
-            # value, c + tau (xi - c) - b_nom, over the allowed times.
+            # value (the adapter's (2)), over the allowed times.
             taus = self.adapter.tau_bounds(problem.time_min, problem.time_max)
-            e = problem.dcm - problem.cop
-            ends = [problem.cop + tau * e - problem.offset_nominal for tau in taus]
+            ends = [self.adapter.capture_point(problem, tau) for tau in taus]
             rows["capture"][tick] = np.array([[x, y, 0.004] for x, y in ends]).ravel()
             rows["dcm"][tick, :2] = decision.footprint + decision.offset
             rows["dcm"][tick, 2] = 0.005
