@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_dcm.errors import IKError
+from biped_dcm.errors import IKError, IKInputError
 from biped_dcm.robot.ik import (
     IKTargets,
     LimbKinematics,
@@ -536,3 +536,34 @@ def test_limb_kinematics_type(robot, ik):
     assert isinstance(k, LimbKinematics)
     assert k.J1.shape == k.J2.shape == k.X21.shape == (6, 6)
     assert k.Jc1.shape == k.Jc2.shape == k.Jt().shape == (3, 6)
+
+
+def test_a_stopped_iteration_within_the_acceptance_bounds_is_its_last_iterate(robot):
+    """One update towards a far COM target: beyond the tolerances, so the default IK
+    raises; with acceptance bounds above the residuals the same stop returns its last
+    iterate, ``converged = False``, and that configuration's own forward kinematics
+    (Pinocchio, independent of the solver's bookkeeping) gives the residuals reported,
+    the stance sole where it was."""
+    t0 = targets_of(robot, robot.q_stand, "right")
+    t = IKTargets("right", t0.stance_sole, t0.com + [0.05, -0.1, -0.05], t0.swing_sole)
+    with pytest.raises(IKError):
+        WholeBodyIK(robot, max_iterations=1).solve(t, robot.q_stand)
+    res = WholeBodyIK(
+        robot, max_iterations=1, accept_tolerance=0.5, accept_rotation_tolerance=0.5
+    ).solve(t, robot.q_stand)
+    assert not res.converged and res.iterations == 1
+    assert res.com_error > 1e-5
+    r = world_residuals(robot, res.q, t)
+    assert r[0] < 1e-9 and r[1] < 1e-9  # the stance sole
+    np.testing.assert_allclose(r[3], res.com_error, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(r[4], res.swing_position_error, rtol=1e-9, atol=1e-12)
+    # Bounds below that residual: the stop raises again.
+    bound = max(0.5 * res.com_error, 1e-5)
+    tight = WholeBodyIK(robot, max_iterations=1, accept_tolerance=bound)
+    with pytest.raises(IKError, match="iteration limit"):
+        tight.solve(t, robot.q_stand)
+
+
+def test_acceptance_bounds_below_the_tolerances_are_refused(robot):
+    with pytest.raises(IKInputError, match="accept"):
+        WholeBodyIK(robot, tolerance=1e-4, accept_tolerance=1e-5)

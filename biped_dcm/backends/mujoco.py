@@ -98,6 +98,13 @@ def reading_age(sensing, dt: float) -> float:
 
 
 DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
+#: Where the IK stops short of its 10 um / 10 urad tolerances (its iteration limit, or
+#: no more decrease: a target at the edge of the leg's reach), its last iterate is still
+#: the tick's setpoint if it is within 1 mm of the COM and swing-sole targets and
+#: 0.01 rad of the orientations (counted in ``metrics.ik_unconverged_ticks``); beyond
+#: that the IK's error ends the run. The joint level tracks the setpoint to millimetres
+#: anyway: the run is judged on what the robot then does, not on the IK's last digits.
+IK_ACCEPT = (1e-3, 1e-2)  # [m], [rad]
 
 
 class MujocoBackend:
@@ -138,7 +145,9 @@ class MujocoBackend:
             self.gait, self.phase, scenario.model.com_height, rs.swing_clearance,
             TORQUE_SWING if rs.joint_level == "torque" else POSITION_SWING,
         )  # fmt: skip
-        self.ik = WholeBodyIK(self.robot)
+        self.ik = WholeBodyIK(
+            self.robot, accept_tolerance=IK_ACCEPT[0], accept_rotation_tolerance=IK_ACCEPT[1]
+        )
         self.wbc = WholeBodyController(
             self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),

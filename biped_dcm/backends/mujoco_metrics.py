@@ -18,6 +18,9 @@ class RunMetrics:
     - ``lip_zmp_cop_rms``: the same from the commanded (LIP) ZMP;
     - ``ik_residual_max``, ``ik_iterations_max``: the IK's worst COM / swing residual
       [m] and its most iterations in one tick;
+    - ``ik_unconverged_ticks``: ticks whose IK stopped short of its tolerances but within
+      its acceptance bounds (:data:`biped_dcm.backends.mujoco.IK_ACCEPT`), its last
+      iterate used;
     - ``touchdown_error_max``: the largest horizontal distance of a landing from its
       planned footprint [m] (from the support phase's touch-downs);
     - ``time_per_tick_us``: the mean wall time of the backend's stages (the state
@@ -33,12 +36,15 @@ class RunMetrics:
         self._ticks = 0
         self.ik_residual_max = 0.0
         self.ik_iterations_max = 0
+        self.ik_unconverged_ticks = 0
         self.timing = dict.fromkeys(self.STAGES, 0.0)
 
     def ik(self, res: IKResult) -> None:
         """Count one IK solve."""
         self.ik_residual_max = max(self.ik_residual_max, res.com_error, res.swing_position_error)
         self.ik_iterations_max = max(self.ik_iterations_max, res.iterations)
+        if not res.converged:
+            self.ik_unconverged_ticks += 1
 
     def cop(self, stance: tuple[str, ...], cop: np.ndarray, feet: np.ndarray, zmp) -> None:
         """Count one tick's realised ``cop`` against the CoP asked of the ``feet`` and the
@@ -74,6 +80,7 @@ class RunMetrics:
             ),
             "ik_residual_max": self.ik_residual_max,
             "ik_iterations_max": self.ik_iterations_max,
+            "ik_unconverged_ticks": self.ik_unconverged_ticks,
         }
 
     def time_per_tick_us(self, ticks: int) -> dict[str, float]:

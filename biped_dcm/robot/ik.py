@@ -92,6 +92,12 @@ class WholeBodyIK:
             about 0.1 rad.
         max_damping: the damping at an exactly singular matrix.
         max_halvings: step halvings tried before the residual is declared stuck.
+        accept_tolerance, accept_rotation_tolerance: where the iteration stops short of
+            the tolerances (its limit, or no more decrease), its last iterate is still
+            the answer (``converged = False``) if every position residual is within
+            ``accept_tolerance`` [m] and every orientation residual within
+            ``accept_rotation_tolerance`` [rad]; None (the default): no such answer, the
+            stop raises :class:`~biped_dcm.errors.IKError`.
 
     Raises:
         IKInputError: a setting out of range.
@@ -107,6 +113,8 @@ class WholeBodyIK:
         singular_threshold: float = 0.01,
         max_damping: float = 0.01,
         max_halvings: int = 8,
+        accept_tolerance: float | None = None,
+        accept_rotation_tolerance: float | None = None,
     ) -> None:
         for name, value in (
             ("max_iterations", max_iterations),
@@ -140,6 +148,19 @@ class WholeBodyIK:
         }
         self._names = {s: LEG_JOINTS[s] + LEG_JOINTS[other(s)] for s in SIDES}
         self._tol = np.array((rotation_tolerance, tolerance, tolerance, rotation_tolerance))
+        a_pos, a_rot = accept_tolerance, accept_rotation_tolerance
+        a_pos = tolerance if a_pos is None else a_pos
+        a_rot = rotation_tolerance if a_rot is None else a_rot
+        if not (a_pos >= tolerance and a_rot >= rotation_tolerance):
+            raise IKInputError(
+                f"the acceptance bounds ({a_pos!r} m, {a_rot!r} rad) must be at least the "
+                f"tolerances ({tolerance!r} m, {rotation_tolerance!r} rad)",
+                "accept_tolerance",
+            )
+        #: The acceptance bounds of a stopped iteration, in the residuals' order (base
+        #: rotation, COM, swing position, swing rotation); the tolerances: none.
+        self.accept = np.array((a_rot, a_pos, a_pos, a_rot))
+        self._accepting = bool(np.any(self.accept > self._tol))
         self._q = pin.neutral(model)  # base at the identity; joints written in place
         self._setup_kernels()
 
@@ -349,7 +370,16 @@ class WholeBodyIK:
             status = kernels.resume(*self._resume_args)
         errors = self._errors.tolist()  # base rotation, com, swing position, swing rotation
         iterations = int(self._iterations)
-        if status == kernels.CONVERGED:
+        converged = status == kernels.CONVERGED
+        accepted = (
+            not converged
+            and self._accepting
+            and status != kernels.FAIL_NON_FINITE
+            and all(e <= a for e, a in zip(errors, self.accept.tolist(), strict=True))
+        )
+        if accepted:
+            kernels.write_solution(self._buffer.array, self._q_out)
+        if converged or accepted:
             return IKResult(
                 q=self._q_out.copy(),
                 iterations=iterations,
@@ -358,6 +388,7 @@ class WholeBodyIK:
                 swing_rotation_error=errors[3],
                 base_rotation_error=errors[0],
                 history=tuple(self._history[: iterations + 1].tolist()),
+                converged=converged,
             )
         self._fail(
             self._joints.copy(), stance, np.array(errors), time, iterations, _REASONS[status]

@@ -49,6 +49,7 @@ __all__ = [
     "NEED_PASS",
     "resume",
     "start",
+    "write_solution",
 ]
 
 # Status codes of :func:`resume`.
@@ -367,6 +368,13 @@ def _trial(s) -> None:
     alpha = s.alpha
     for i in range(12):
         s.trial[i] = s.joints[i] + alpha * s.dq[i]
+
+
+@njit
+def write_solution(state: np.ndarray, q_out: np.ndarray) -> None:
+    """``q_out`` from the accepted iterate of ``state`` ((1,) :data:`IK_STATE`), as a
+    converged solve writes it (for a solve stopped close enough to its targets)."""
+    _write_solution(state[0], q_out)
 
 
 @njit

@@ -62,7 +62,7 @@ class IKTargets:
 
 @dataclass(frozen=True)
 class IKResult:
-    """A converged IK solution.
+    """An IK solution: converged, or stopped within the solver's acceptance bounds.
 
     Attributes:
         q: ``(19,)`` Pinocchio configuration: the base pose that the stance leg's forward
@@ -75,6 +75,9 @@ class IKResult:
         history: norm of the 12-vector residual ``[e_o, dc, dx2]`` (mixed rad and m) at
             the initial guess and after each update: ``iterations + 1`` values, strictly
             decreasing.
+        converged: every residual within its tolerance; False: the iteration stopped
+            (its limit, or no more decrease) with every residual within the acceptance
+            bounds (:class:`~biped_dcm.robot.ik.WholeBodyIK`'s ``accept_tolerance``).
     """
 
     q: np.ndarray
@@ -84,3 +87,4 @@ class IKResult:
     swing_rotation_error: float
     base_rotation_error: float
     history: tuple[float, ...]
+    converged: bool = True
