@@ -62,12 +62,11 @@ def test_sole_clearance_is_the_gap_between_the_soles_side_by_side(plain):
 
 def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot():
     """The case that comes nearest on the robot (measured over both controllers, four
-    directions, 40 % and 70 % of the second step: at most 6.5 mm with the two-step
-    horizon, 2 mm with one step): end-of-step, towards the swing side, late in the
-    step."""
+    directions, 40 % and 70 % of the second step: at most 4.4 mm): end-of-step, towards
+    the stance side, late in the step."""
     text = WALK.format(enabled="true").replace('kind = "tracking"', 'kind = "end_of_step"')
     sc = parse_scenario(tomllib.loads(text))
-    sc = dataclasses.replace(sc, pushes=(PushSpec(1.7, 0.1, (0.0, -20.0)),))
+    sc = dataclasses.replace(sc, pushes=(PushSpec(1.7, 0.1, (0.0, 20.0)),))
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
     result = evaluate(summarize(log), log)
     assert not log.fell
