@@ -25,7 +25,8 @@ import pinocchio as pin
 from biped_dcm.backends.base import Measurement
 from biped_dcm.backends.mujoco_contacts import SoleContacts
 from biped_dcm.robot.estimator_kernels import OUT
-from biped_dcm.robot.model import RobotModel, StateConverter
+from biped_dcm.robot.model import RobotModel
+from biped_dcm.sensing.state import GroundTruthEstimator as TrueState
 
 
 class Sensors:
@@ -86,7 +87,10 @@ class Estimator(Protocol):
 
 
 class GroundTruthEstimator:
-    """MuJoCo's own state as the estimate: base, joints, whole-body COM and its velocity.
+    """MuJoCo's own state as the estimate: base, joints, whole-body COM and its velocity
+    (:class:`biped_dcm.sensing.state.GroundTruthEstimator`, the one ground truth the
+    offline comparisons use too, behind the tick's interface), with the soles' loads the
+    contact forces gave.
 
     Args:
         model, data: the scene being simulated.
@@ -103,11 +107,9 @@ class GroundTruthEstimator:
         omega: float,
         sole_site: dict[str, int],
     ) -> None:
-        self.model, self.data = model, data
-        self.omega = omega
+        self.data = data
         self.sole_site = sole_site
-        self.pelvis = model.body("pelvis").id
-        self._to_pin = StateConverter(robot)
+        self.truth = TrueState(robot, model, omega)
         self.contact = None
 
     @property
@@ -116,22 +118,10 @@ class GroundTruthEstimator:
         return self.data.sensordata
 
     def update(self, t: float, sensors: Sensors) -> Estimate:
-        m, d = self.model, self.data
-        mujoco.mj_subtreeVel(m, d)
-        com = d.subtree_com[self.pelvis].copy()
-        vel = d.subtree_linvel[self.pelvis].copy()
-        q, v = self._to_pin(d.qpos, d.qvel)
         loads = sensors.contacts
-        return Estimate(
-            t=t,
-            com=com,
-            com_vel=vel,
-            dcm=com[:2] + vel[:2] / self.omega,
-            cop=loads.cop.copy(),
-            q=q,
-            v=v,
-            foot_fz=loads.foot_fz.copy(),
-        )
+        self.truth.set_contact_forces(loads.foot_fz, loads.cop)
+        e = self.truth.update(t, self.data)
+        return Estimate(t, e.com, e.com_vel, e.dcm, e.cop, e.q, e.v, e.foot_fz)
 
     def sole_pose(self, side: str) -> pin.SE3:
         sid, d = self.sole_site[side], self.data
