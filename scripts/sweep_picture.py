@@ -2,7 +2,8 @@
 
     python scripts/sweep_picture.py OUT/NAME-sweep.rrd [MORE.rrd ...] -o docs/sweep_map.png
 
-It starts a headless Rerun viewer (the ``rerun`` executable on ``PATH``), opens the
+It starts a headless Rerun viewer (the ``rerun`` executable rerun-sdk installs beside
+this Python, else the one on ``PATH``), opens the
 recordings (the blueprint each carries lays out the top view and the plots), and
 saves a screenshot of the whole window. Several recordings open together, so two
 settings can be shown in one picture.
@@ -11,6 +12,7 @@ settings can be shown in one picture.
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import sys
 import time
@@ -36,6 +38,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from rerun.experimental import ViewerClient
 
+    # rerun-sdk's viewer executable lies beside the interpreter (a venv's bin/), which is
+    # not on PATH when the venv's Python is run without activating it.
+    here = str(Path(sys.executable).parent)
+    os.environ["PATH"] = here + os.pathsep + os.environ.get("PATH", "")
     try:
         viewer = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True)
         try:
@@ -49,6 +55,10 @@ def main(argv: list[str] | None = None) -> int:
                 viewer.quit()
             except ConnectionError:
                 pass  # the viewer is gone already
+    except RuntimeError as exc:  # no viewer executable
+        first = str(exc).strip().splitlines()[0]
+        print(f"sweep_picture: {first} (rerun-sdk installs it as `rerun`)", file=sys.stderr)
+        return 1
     except (ConnectionError, OSError) as exc:
         print(
             f"sweep_picture: the headless Rerun viewer failed ({exc}). It renders with "
