@@ -237,7 +237,7 @@ def run_scenario(
             m = backend.observe()
             c1 = clock()
             if stepping is not None:
-                adapted = stepping.update(tick, t, m.dcm)
+                adapted = stepping.update(tick, t, m.dcm, m.com)
                 if adapted is not None:
                     plan = log.plan = adapted
                     reference, t_end = plan.reference, plan.t_end

@@ -145,22 +145,44 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support)
     assert checked >= 20
 
 
+def _com_at_touchdown(com, dcm, cop, t_left: float, n: int = 400) -> np.ndarray:
+    """RK4 of the LIP with the CoP held: x' = w (xi - x), xi' = w (xi - c), over t_left."""
+    y = np.concatenate([np.asarray(com, dtype=float), np.asarray(dcm, dtype=float)])
+    c = np.asarray(cop, dtype=float)
+
+    def f(y):
+        x, xi = y[:2], y[2:]
+        return np.concatenate([OMEGA * (xi - x), OMEGA * (xi - c)])
+
+    h = t_left / n
+    for _ in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y[:2]
+
+
 def test_limits_never_violated_on_random_problems():
     """Step box, width (never across the stance foot), shortest and longest time, and
-    the true (not linearised) swing speed bound hold on every solved random case; the
+    the true (not linearised) swing speed bound and the reach ahead of the COM at the
+    touch-down (the COM integrated by RK4) hold on every solved random case; the
     touch-down condition (1) holds."""
     adapter = StepAdapter(ON, OMEGA)
     rng = np.random.default_rng(11)
-    solved = 0
+    solved = reaching = 0
     for _ in range(500):
         side = rng.choice([-1.0, 1.0])
         p = _problem(rng, side=side)
+        dcm = p.stance + rng.uniform(-0.4, 0.4, 2)
         p = dataclasses.replace(
             p,
             footprint_nominal=p.stance + [0.3, side * 0.3],
             swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
-            dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
+            dcm=dcm,
             double_support=rng.choice([0.0, 0.2]),
+            com=rng.choice([None, 1]) and dcm - rng.uniform([0.0, -0.1], [0.6, 0.1]),
         )
         try:
             d = adapter.solve(p)
@@ -177,7 +199,13 @@ def test_limits_never_violated_on_random_problems():
         np.testing.assert_allclose(
             d.footprint + d.offset, p.cop + d.tau * (p.dcm - p.cop), atol=1e-12
         )
+        if p.com is not None:
+            x_td = _com_at_touchdown(p.com, p.dcm, p.cop, d.time_left)
+            ahead = d.footprint[0] - x_td[0]  # the walking direction is +x here
+            assert ahead <= ON.reach_ahead + 1e-7
+            reaching += ahead > ON.reach_ahead - 1e-3
     assert solved >= 400
+    assert reaching >= 10  # the reach bound was active (to within 1 mm) in some cases
 
 
 def _recursion(footsteps, times, w, xi_end):
@@ -536,7 +564,8 @@ def test_two_step_limits_never_violated_on_random_problems():
     """Both footprints inside their step boxes (u2 from u1, to the other side: never
     under or across it; no further ahead than the stride bound), the swing onto u2 no
     longer than the legs span, the times and the first swing's true speed bound; the
-    touch-down condition and the predicted offset at the end of the next step hold."""
+    touch-down condition and the predicted offset at the end of the next step hold; the
+    reach ahead of the COM at the touch-down (RK4) holds where the COM is given."""
     adapter = StepAdapter(ON, OMEGA)
     rng = np.random.default_rng(12)
     solved = 0
@@ -551,6 +580,9 @@ def test_two_step_limits_never_violated_on_random_problems():
             swing=p.stance + [rng.uniform(-0.3, 0.1), side * 0.3],
             dcm=p.stance + rng.uniform(-0.4, 0.4, 2),
             double_support=rng.choice([0.0, 0.2]),
+        )
+        p = dataclasses.replace(
+            p, com=rng.choice([None, 1]) and p.dcm - rng.uniform([0.0, -0.1], [0.6, 0.1])
         )
         p = dataclasses.replace(p, second=_second(rng, p, heading=h2, ahead=rng.uniform(0.0, 0.5)))
         try:
@@ -572,6 +604,9 @@ def test_two_step_limits_never_violated_on_random_problems():
         assert -ON.step_length_backward - tol <= d2[0] <= ahead + tol
         assert ON.width_min - tol <= q.side * d2[1] <= ON.width_max + tol
         assert np.hypot(*(d.footprint_next - q.stance)) <= LEG_SPAN + tol
+        if p.com is not None:
+            x_td = _com_at_touchdown(p.com, p.dcm, p.cop, d.time_left)
+            assert d.footprint[0] - x_td[0] <= ON.reach_ahead + 1e-7
         xi1 = p.cop + d.tau * (p.dcm - p.cop)
         np.testing.assert_allclose(d.footprint + d.offset, xi1, atol=1e-12)
         A, B = adapter.second_step_map(q)

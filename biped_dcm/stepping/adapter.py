@@ -26,13 +26,22 @@ along the walking direction, width min / max across it to the swing side of the 
 foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
 swing sole's speed: |u_i - s_i| <= v_max T_left per axis (of the walking frame), s the
-sole's position now.
+sole's position now, and the swing leg's reach ahead of the COM at the touch-down
+(where the measured COM x0 is given): with the CoP held at c the COM then is
+x(T) = c + e tau / 2 + k / tau, e = xi - c, k = x0 - c - e / 2, and along the walking
+direction h
+
+    h.u <= reach_ahead + h.x(T)                                       (3)
+
+whose 1/tau term is replaced, on each interval of tau below, by a line below it (its
+chord where h.k < 0 makes it concave, its tangent at the middle where it is convex), so
+that (3) as imposed is never looser than the true one.
 With T_left = ln(tau)/w that bound is concave in tau; the adapter uses its chord,
 which lies below it, so the linear bound it imposes is never looser than the true one.
 To keep the chord close, the range of T_left is cut into :data:`TIME_PIECES` equal
 intervals, one QP is solved with tau restricted to each, and the cheapest answer wins.
-b is eliminated with (2): each QP has three variables (u_x, u_y, tau), box and four
-speed rows, solved by quadprog (microseconds).
+b is eliminated with (2): each QP has three variables (u_x, u_y, tau), box, four
+speed rows and the reach row, solved by quadprog (microseconds).
 
 Two steps ahead (``[stepping] horizon = 2``, where the plan has a step after the next,
 :class:`SecondStep`). The footprint after next u2 (2,) joins the variables. Over the
@@ -97,6 +106,7 @@ class StepProblem:
         second: the step after the next, for the two-step horizon, or None.
         double_support: D [s] of the double support after each touch-down (the offsets
             are judged at its end, (2)); 0: none.
+        com: the measured horizontal COM ``(2,)`` (x0 of (3)), or None: no reach row.
     """
 
     stance: np.ndarray
@@ -112,6 +122,7 @@ class StepProblem:
     heading: np.ndarray = field(default_factory=lambda: WORLD_FORWARD.copy())
     second: SecondStep | None = None
     double_support: float = 0.0
+    com: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -223,10 +234,11 @@ class StepAdapter:
         lo = min(time_min, time_max)
         return math.exp(w * lo), math.exp(w * time_max)
 
-    def _constraints(self, low, high, rot, swing, t_a: float, t_b: float):
+    def _constraints(self, low, high, rot, swing, t_a: float, t_b: float, p=None):
         """``(C, rhs)`` of C' x >= rhs: the step box (in the walking frame ``rot``), tau in
-        [e^(w t_a), e^(w t_b)], and the swing speed bound through the chord of T_left(tau)
-        over that interval."""
+        [e^(w t_a), e^(w t_b)], the swing speed bound through the chord of T_left(tau)
+        over that interval, and the reach ahead of the COM (3) where ``p`` gives the
+        COM."""
         w, v = self.omega, self.spec.swing_speed_max
         tau_a, tau_b = math.exp(w * t_a), math.exp(w * t_b)
         (hx, hy), (lx, ly) = rot.tolist()
@@ -246,6 +258,24 @@ class StepAdapter:
         rows.append(([hx, hy, v * k], sw[0] - reach))
         rows.append(([-lx, -ly, v * k], -sw[1] - reach))
         rows.append(([lx, ly, v * k], sw[1] - reach))
+        R = self.spec.reach_ahead
+        if p is not None and p.com is not None:
+            # The COM at the touch-down, the CoP held at c: x(T) = c + e tau / 2 + k / tau,
+            # e = xi - c, k = x0 - c - e / 2; along the walking direction h:
+            # h.u <= R + h.c + (h.e / 2) tau + (h.k) / tau, the last term replaced by a
+            # line below it on [tau_a, tau_b] (chord where concave, tangent where convex).
+            c = np.asarray(p.cop, dtype=float)
+            e = np.asarray(p.dcm, dtype=float) - c
+            kk = np.asarray(p.com, dtype=float) - c - 0.5 * e
+            he, hk, hc = hx * e[0] + hy * e[1], hx * kk[0] + hy * kk[1], hx * c[0] + hy * c[1]
+            if hk < 0.0 and tau_b > tau_a:
+                slope = (hk / tau_b - hk / tau_a) / (tau_b - tau_a)
+                icpt = hk / tau_a - slope * tau_a
+            else:
+                mid = 0.5 * (tau_a + tau_b)
+                slope = -hk / (mid * mid)
+                icpt = hk / mid - slope * mid
+            rows.append(([-hx, -hy, 0.5 * he + slope], -(R + hc + icpt)))
         C = np.array([r[0] for r in rows]).T
         return C, np.array([r[1] for r in rows])
 
@@ -345,7 +375,7 @@ class StepAdapter:
         for i in range(TIME_PIECES):
             a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
             b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
-            C1, r1 = self._constraints(low, high, rot, p.swing, a_t, b_t)
+            C1, r1 = self._constraints(low, high, rot, p.swing, a_t, b_t, p)
             C = np.hstack([np.vstack([C1, np.zeros((2, C1.shape[1]))]), Ce])
             try:
                 x = quadprog.solve_qp(G, a, C, np.concatenate([r1, re]), 0)[0]
@@ -406,7 +436,7 @@ class StepAdapter:
         for i in range(TIME_PIECES):
             a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
             b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
-            C, rhs = self._constraints(low, high, rot, p.swing, a_t, b_t)
+            C, rhs = self._constraints(low, high, rot, p.swing, a_t, b_t, p)
             try:
                 x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
             except ValueError:

@@ -35,6 +35,9 @@ class SteppingSpec:
         swing_time_min: shortest swing, lift-off to touch-down [s].
         swing_speed_max: largest mean horizontal speed of the swing sole over the rest
             of its swing, per axis [m/s].
+        reach_ahead: furthest the next footprint may land ahead of the COM at the
+            touch-down, along the walking direction [m] (the swing leg's reach; the COM
+            predicted on the LIP with the CoP held, as the DCM; needs the measured COM).
         freeze: no change in the last ``freeze`` of a swing [s] (the sole comes down
             vertically in the last 15 % of a swing: 0.12 s of the nominal 0.8 s).
         period: the adapter runs every ``period`` [s] (a whole number of ticks).
@@ -59,6 +62,7 @@ class SteppingSpec:
     width_max: float = 0.38
     swing_time_min: float = 0.2
     swing_speed_max: float = 1.2
+    reach_ahead: float = 0.28
     freeze: float = 0.12
     period: float = 0.01
     ankle_share: float = 0.6
@@ -82,6 +86,7 @@ _BOUNDS = {
     "width_max": (0.0, LEG_SPAN, True, "m"),
     "swing_time_min": (0.0, 10.0, True, "s"),
     "swing_speed_max": (0.01, 100.0, False, "m/s"),
+    "reach_ahead": (0.0, LEG_SPAN, True, "m"),
     "freeze": (0.0, 10.0, False, "s"),
     "period": (0.0, 1.0, True, "s"),
     "ankle_share": (0.0, 1.0, False, ""),

@@ -131,7 +131,7 @@ class SteppingStage:
         self._step = k
         self.last = None
 
-    def update(self, tick: int, t: float, dcm: np.ndarray) -> DcmPlan | None:
+    def update(self, tick: int, t: float, dcm: np.ndarray, com=None) -> DcmPlan | None:
         """The new plan if this tick's decision re-made it, else None."""
         plan = self.plan
         if t >= plan.t_end:
@@ -150,11 +150,11 @@ class SteppingStage:
             return None
         c0 = time.perf_counter()
         try:
-            return self._decide(tick, t, k, left, np.asarray(dcm, dtype=float), w)
+            return self._decide(tick, t, k, left, np.asarray(dcm, dtype=float), w, com)
         finally:
             self.solve_time += time.perf_counter() - c0
 
-    def _decide(self, tick, t, k, left, dcm, w) -> DcmPlan | None:
+    def _decide(self, tick, t, k, left, dcm, w, com=None) -> DcmPlan | None:
         plan, spec = self.plan, self.spec
         stance = plan.footsteps[k]
         tau = math.exp(w * left)
@@ -176,6 +176,7 @@ class SteppingStage:
             heading=heading(self.nominal.footsteps, k),
             second=self._second,
             double_support=self._ds,
+            com=None if com is None else np.asarray(com, dtype=float)[:2],
         )
         self.solves += 1
         try:
