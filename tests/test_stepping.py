@@ -24,6 +24,15 @@ from biped_dcm.swing import RetargetedSwing, SwingTrajectory
 OMEGA = 4.149
 SECTION4 = np.array([(0.0, 0.0), (0.3, 0.3), (0.6, 0.0), (0.9, 0.3), (1.2, 0.0)])
 ON = SteppingSpec(enabled=True)
+#: Limits far away: the closed-form checks' cases with no constraint active.
+WIDE = SteppingSpec(
+    enabled=True,
+    step_length_forward=LEG_SPAN,
+    step_length_backward=LEG_SPAN,
+    width_min=1e-3,
+    width_max=LEG_SPAN,
+    swing_speed_max=100.0,
+)
 
 
 def _problem(rng, **over) -> StepProblem:
@@ -65,6 +74,20 @@ def _closed_form(spec: SteppingSpec, p: StepProblem) -> np.ndarray:
     return np.linalg.solve(K, np.concatenate([g, gamma * p.cop]))[:5]
 
 
+def _rk4(f, y, length: float, n: int) -> np.ndarray:
+    """y(length) of y' = f(s, y) from y(0) = ``y``, by ``n`` RK4 steps."""
+    y = np.array(y, dtype=float)
+    h = length / n
+    for i in range(n):
+        s = i * h
+        k1 = f(s, y)
+        k2 = f(s + 0.5 * h, y + 0.5 * h * k1)
+        k3 = f(s + 0.5 * h, y + 0.5 * h * k2)
+        k4 = f(s + h, y + h * k3)
+        y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y
+
+
 def _dcm_through_the_ramp(xi0, c, u, t_left: float, d: float, n: int = 2000) -> np.ndarray:
     """RK4 integration of xi' = w (xi - p): p = c for ``t_left``, then from c to u linearly
     over ``d``; each piece on its own grid (RK4 loses its order across the kink)."""
@@ -72,18 +95,11 @@ def _dcm_through_the_ramp(xi0, c, u, t_left: float, d: float, n: int = 2000) -> 
     for length, ramp in ((t_left, False), (d, True)):
         if length <= 0.0:
             continue
-        h = length / n
 
-        def cop(s: float, ramp: bool = ramp, length: float = length) -> np.ndarray:
-            return c + (u - c) * (s / length) if ramp else c
+        def f(s: float, xi, ramp: bool = ramp, length: float = length) -> np.ndarray:
+            return OMEGA * (xi - (c + (u - c) * (s / length) if ramp else c))
 
-        for i in range(n):
-            s = i * h
-            k1 = OMEGA * (xi - cop(s))
-            k2 = OMEGA * (xi + 0.5 * h * k1 - cop(s + 0.5 * h))
-            k3 = OMEGA * (xi + 0.5 * h * k2 - cop(s + 0.5 * h))
-            k4 = OMEGA * (xi + h * k3 - cop(s + h))
-            xi = xi + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xi = _rk4(f, xi, length, n)
     return xi
 
 
@@ -108,15 +124,7 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support)
     """With limits far away the QP's answer is the KKT solution of the 5-variable
     problem (independent of the adapter's elimination of b); the case is checked to
     have no constraint active."""
-    wide = SteppingSpec(
-        enabled=True,
-        step_length_forward=LEG_SPAN,
-        step_length_backward=LEG_SPAN,
-        width_min=1e-3,
-        width_max=LEG_SPAN,
-        swing_speed_max=100.0,
-    )
-    adapter = StepAdapter(wide, OMEGA)
+    adapter = StepAdapter(WIDE, OMEGA)
     rng = np.random.default_rng(3)
     checked = 0
     for _ in range(50):
@@ -127,7 +135,7 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support)
             swing=np.array([0.6, 0.0]),
             double_support=double_support,
         )
-        x = _closed_form(wide, p)
+        x = _closed_form(WIDE, p)
         low, high = adapter.box(p.stance, p.side)
         tau_lo, tau_hi = adapter.tau_bounds(p.time_min, p.time_max)
         inside = np.all(x[:2] > low + 1e-6) and np.all(x[:2] < high - 1e-6)
@@ -147,21 +155,13 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support)
 
 def _com_at_touchdown(com, dcm, cop, t_left: float, n: int = 400) -> np.ndarray:
     """RK4 of the LIP with the CoP held: x' = w (xi - x), xi' = w (xi - c), over t_left."""
-    y = np.concatenate([np.asarray(com, dtype=float), np.asarray(dcm, dtype=float)])
     c = np.asarray(cop, dtype=float)
 
-    def f(y):
+    def f(s: float, y) -> np.ndarray:
         x, xi = y[:2], y[2:]
         return np.concatenate([OMEGA * (xi - x), OMEGA * (xi - c)])
 
-    h = t_left / n
-    for _ in range(n):
-        k1 = f(y)
-        k2 = f(y + 0.5 * h * k1)
-        k3 = f(y + 0.5 * h * k2)
-        k4 = f(y + h * k3)
-        y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return y[:2]
+    return _rk4(f, np.concatenate([com, dcm]), t_left, n)[:2]
 
 
 def test_limits_never_violated_on_random_problems():
@@ -509,15 +509,7 @@ def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
 def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active(double_support):
     """With the limits far away the two-step QP's answer is the KKT solution of the
     nine-variable problem; the cases are checked to have no constraint active."""
-    wide = SteppingSpec(
-        enabled=True,
-        step_length_forward=LEG_SPAN,
-        step_length_backward=LEG_SPAN,
-        width_min=1e-3,
-        width_max=LEG_SPAN,
-        swing_speed_max=100.0,
-    )
-    adapter = StepAdapter(wide, OMEGA)
+    adapter = StepAdapter(WIDE, OMEGA)
     rng = np.random.default_rng(4)
     checked = 0
     for _ in range(600):

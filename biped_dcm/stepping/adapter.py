@@ -234,6 +234,33 @@ class StepAdapter:
         lo = min(time_min, time_max)
         return math.exp(w * lo), math.exp(w * time_max)
 
+    @staticmethod
+    def _cheapest(G, a, rows, t_lo: float, t_hi: float, why: str) -> np.ndarray:
+        """The cheapest of the QPs min 1/2 x'Gx - a'x, C' x >= rhs, one per piece of
+        [t_lo, t_hi] (:data:`TIME_PIECES`), ``rows(t_a, t_b)`` giving each piece's
+        ``(C, rhs)``; one QP where the range is empty.
+
+        Raises:
+            ValueError: no piece's constraints can all hold (``why``).
+        """
+        best, best_cost = None, math.inf
+        for i in range(TIME_PIECES):
+            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
+            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
+            C, rhs = rows(a_t, b_t)
+            try:
+                x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
+            except ValueError:
+                continue
+            cost = 0.5 * float(x @ G @ x) - float(a @ x)
+            if cost < best_cost:
+                best, best_cost = x, cost
+            if t_hi - t_lo <= 0.0:
+                break
+        if best is None:
+            raise ValueError(f"step adjustment: {why}")
+        return best
+
     def _constraints(self, low, high, rot, swing, t_a: float, t_b: float, p=None):
         """``(C, rhs)`` of C' x >= rhs: the step box (in the walking frame ``rot``), tau in
         [e^(w t_a), e^(w t_b)], the swing speed bound through the chord of T_left(tau)
@@ -371,24 +398,13 @@ class StepAdapter:
         Ce = np.array([r[0] for r in extra]).T
         re = np.array([r[1] for r in extra])
         t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
-        best, best_cost = None, math.inf
-        for i in range(TIME_PIECES):
-            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
-            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
+
+        def rows(a_t: float, b_t: float):
             C1, r1 = self._constraints(low, high, rot, p.swing, a_t, b_t, p)
             C = np.hstack([np.vstack([C1, np.zeros((2, C1.shape[1]))]), Ce])
-            try:
-                x = quadprog.solve_qp(G, a, C, np.concatenate([r1, re]), 0)[0]
-            except ValueError:
-                continue
-            cost = 0.5 * float(x @ G @ x) - float(a @ x)
-            if cost < best_cost:
-                best, best_cost = x, cost
-            if t_hi - t_lo <= 0.0:
-                break
-        if best is None:
-            raise ValueError("step adjustment: the two-step limits cannot all hold")
-        x = best
+            return C, np.concatenate([r1, re])
+
+        x = self._cheapest(G, a, rows, t_lo, t_hi, "the two-step limits cannot all hold")
         tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
         u, u2 = x[:2].copy(), x[3:].copy()
         tau = float(min(max(x[2], tau_lo), tau_hi))
@@ -432,23 +448,11 @@ class StepAdapter:
         low, high = self.box(p.stance, p.side, p.heading)
         rot = self.frame(p.heading)
         t_lo, t_hi = min(p.time_min, p.time_max), p.time_max
-        best, best_cost = None, math.inf
-        for i in range(TIME_PIECES):
-            a_t = t_lo + (t_hi - t_lo) * i / TIME_PIECES
-            b_t = t_lo + (t_hi - t_lo) * (i + 1) / TIME_PIECES
-            C, rhs = self._constraints(low, high, rot, p.swing, a_t, b_t, p)
-            try:
-                x = quadprog.solve_qp(G, a, C, rhs, 0)[0]
-            except ValueError:
-                continue
-            cost = 0.5 * float(x @ G @ x) - float(a @ x)
-            if cost < best_cost:
-                best, best_cost = x, cost
-            if t_hi - t_lo <= 0.0:
-                break
-        if best is None:
-            raise ValueError("step adjustment: the step limits cannot all hold")
-        x = best
+
+        def rows(a_t: float, b_t: float):
+            return self._constraints(low, high, rot, p.swing, a_t, b_t, p)
+
+        x = self._cheapest(G, a, rows, t_lo, t_hi, "the step limits cannot all hold")
         tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
         u = x[:2].copy()
         tau = float(min(max(x[2], tau_lo), tau_hi))

@@ -93,14 +93,13 @@ class SteppingStage:
         self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._second: SecondStep | None = None
         self._rows: dict[str, np.ndarray] | None = None
-        self._ds = 0.0
 
     def _begin(self, k: int) -> None:
         """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
         plan = self.plan
         u = np.array(plan.footsteps[k + 1])
         # The offsets are judged at the end of the double support after each touch-down.
-        self._ds = ds = plan.double_support
+        ds = plan.double_support
         b = plan.dcm(plan.step_start(k + 1) + ds) - u
         contacts = gait_schedule(plan, self.stance_width).steps[k]
         self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
@@ -175,7 +174,7 @@ class SteppingStage:
             time_max=t_td_nom - t,
             heading=heading(self.nominal.footsteps, k),
             second=self._second,
-            double_support=self._ds,
+            double_support=plan.double_support,
             com=None if com is None else np.asarray(com, dtype=float)[:2],
         )
         self.solves += 1
