@@ -208,6 +208,54 @@ def test_limits_never_violated_on_random_problems():
     assert reaching >= 10  # the reach bound was active (to within 1 mm) in some cases
 
 
+def _horizontal_end(swing, t0: float, t1: float) -> float:
+    """The first time in [t0, t1] [s] from which ``swing`` no longer moves horizontally
+    (its position at rest at its end), found on a 0.1 ms grid."""
+    ts = np.arange(t0, t1 + 1e-4, 1e-4)
+    moving = [float(np.hypot(*swing.sample(t).velocity[:2])) > 1e-12 for t in ts]
+    last = max((i for i, m in enumerate(moving) if m), default=-1)
+    return float(ts[min(last + 1, len(ts) - 1)])
+
+
+def test_speed_bound_holds_on_the_re_aimed_swing():
+    """The swing speed bound as the re-aimed sole flies it: a swing lifted off at 0 and
+    re-aimed at ``e`` s at the adapter's footprint and touch-down ends its horizontal
+    motion at 85 % of the re-timed swing (no sooner than halfway through the time left,
+    RetargetedSwing); its horizontal displacement per axis over that time is at most
+    ``swing_speed_max`` times it, whichever branch binds. And the bound was active."""
+    adapter = StepAdapter(ON, OMEGA)
+    rng = np.random.default_rng(21)
+    checked = tight = 0
+    for _ in range(150):
+        e = rng.uniform(0.05, 0.6)
+        start = np.array([0.0, 0.0, 0.0])
+        nominal = SwingTrajectory(start, np.array([0.6, 0.0, 0.0]), 0.0, 0.8, 0.05, 0.85)
+        now = nominal.sample(e).position
+        p = _problem(
+            rng,
+            swing=now[:2],
+            dcm=np.array([0.3, 0.3]) + rng.uniform([0.0, -0.3], [0.4, 0.0]),
+            time_nominal=0.8 - e,
+            time_max=0.8 - e,
+            time_min=max(0.2 - e, 0.02),
+            swing_elapsed=e,
+            horizontal_fraction=0.85,
+        )
+        try:
+            d = adapter.solve(p)
+        except ValueError:
+            continue
+        t_td = e + d.time_left
+        re_aimed = RetargetedSwing(nominal, e, np.array([*d.footprint, 0.0]), t_td)
+        t_h = _horizontal_end(re_aimed, e, t_td) - e
+        moved = np.abs(d.footprint - now[:2])
+        assert np.all(moved <= ON.swing_speed_max * (t_h + 1e-4) + 1e-9), (moved, t_h)
+        checked += 1
+        tight += float(np.max(moved)) > 0.98 * ON.swing_speed_max * t_h
+    assert checked >= 100
+    assert tight >= 10
+
+
 def _recursion(footsteps, times, w, xi_end):
     """Eq. 12 by hand for single support: xi_k = p_k + e^(-w T_k) (xi_{k+1} - p_k)."""
     xi = [np.asarray(xi_end, dtype=float)]
@@ -327,7 +375,7 @@ def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon
     recovery with step adjustment. The walk ends standing with the DCM on its last
     footprint, which the last steps may have placed short of the plan's (the robot comes
     out of the recovery slower than planned and the adapter places the feet under its
-    DCM: measured 0.11 to 0.15 m short), never beyond it."""
+    DCM: measured 1 to 18 mm short), never beyond it."""
     log, _ = _lip_run(kind, 15.0, 0.0, 1.4, False)
     assert log.fell
     log, result = _lip_run(kind, 15.0, 0.0, 1.4, True, horizon)
@@ -335,7 +383,7 @@ def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon
     assert result["pushes"][0]["recovered_at"] is not None
     assert result["metrics"]["step_adjustment_max"] > 0.05
     short = SECTION4[-1][0] - log.plan.footsteps[-1][0]
-    assert 0.0 <= short <= 0.15
+    assert 0.0 <= short <= 0.03
     assert abs(log.plan.footsteps[-1][1] - SECTION4[-1][1]) <= 0.05
     assert log.plan.step_times[1] < 1.0
     assert result["metrics"]["dcm_error_final"] < 0.01

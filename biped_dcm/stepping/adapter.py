@@ -25,8 +25,9 @@ subject to (2) and to the leg's limits: u in the step box (length forward / back
 along the walking direction, width min / max across it to the swing side of the stance
 foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
-swing sole's speed: |u_i - s_i| <= v_max T_left per axis (of the walking frame), s the
-sole's position now, and the swing leg's reach ahead of the COM at the touch-down
+swing sole's speed: |u_i - s_i| <= v_max T_h per axis (of the walking frame), s the
+sole's position now and T_h the time left for its horizontal motion, linear in T_left
+on each time piece below (:meth:`StepAdapter.horizontal_time`), and the swing leg's reach ahead of the COM at the touch-down
 (where the measured COM x0 is given): with the CoP held at c the COM then is
 x(T) = c + e tau / 2 + k / tau, e = xi - c, k = x0 - c - e / 2, and along the walking
 direction h
@@ -107,6 +108,11 @@ class StepProblem:
         double_support: D [s] of the double support after each touch-down (the offsets
             are judged at its end, (2)); 0: none.
         com: the measured horizontal COM ``(2,)`` (x0 of (3)), or None: no reach row.
+        swing_elapsed: time since the swing's lift-off [s].
+        horizontal_fraction: the share of the (re-timed) swing in which the sole moves
+            horizontally (:class:`~biped_dcm.swing.RetargetedSwing`); with the time
+            since lift-off it gives the time the speed bound allows for the horizontal
+            motion (:meth:`StepAdapter.horizontal_time`); 1: all of the time left.
     """
 
     stance: np.ndarray
@@ -123,6 +129,8 @@ class StepProblem:
     second: SecondStep | None = None
     double_support: float = 0.0
     com: np.ndarray | None = None
+    swing_elapsed: float = 0.0
+    horizontal_fraction: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -278,13 +286,16 @@ class StepAdapter:
             ([0.0, 0.0, -1.0], -tau_b),
         ]
         k = (t_b - t_a) / (tau_b - tau_a) if tau_b > tau_a else 0.0  # chord slope [s]
-        reach = v * (t_a - k * tau_a)
+        # The horizontal motion's time T_h = scale T_left - shift (horizontal_time), with
+        # T_left replaced by its chord t_a + k (tau - tau_a) (below it).
+        scale, shift = self.horizontal_time(p, 0.5 * (t_a + t_b))
+        reach = v * (scale * (t_a - k * tau_a) - shift)
         sw = rot @ np.asarray(swing, dtype=float)
-        # |u_i - s_i| <= v (t_a + k (tau - tau_a)), per axis of the walking frame.
-        rows.append(([-hx, -hy, v * k], -sw[0] - reach))
-        rows.append(([hx, hy, v * k], sw[0] - reach))
-        rows.append(([-lx, -ly, v * k], -sw[1] - reach))
-        rows.append(([lx, ly, v * k], sw[1] - reach))
+        # |u_i - s_i| <= v T_h, per axis of the walking frame.
+        rows.append(([-hx, -hy, v * scale * k], -sw[0] - reach))
+        rows.append(([hx, hy, v * scale * k], sw[0] - reach))
+        rows.append(([-lx, -ly, v * scale * k], -sw[1] - reach))
+        rows.append(([lx, ly, v * scale * k], sw[1] - reach))
         R = self.spec.reach_ahead
         if p is not None and p.com is not None:
             # The COM at the touch-down, the CoP held at c: x(T) = c + e tau / 2 + k / tau,
@@ -305,6 +316,22 @@ class StepAdapter:
             rows.append(([-hx, -hy, 0.5 * he + slope], -(R + hc + icpt)))
         C = np.array([r[0] for r in rows]).T
         return C, np.array([r[1] for r in rows])
+
+    @staticmethod
+    def horizontal_time(p: StepProblem | None, time_left: float) -> tuple[float, float]:
+        """``(scale, shift)``: the time the re-aimed sole has for its horizontal motion is
+        T_h = max(h T_left - (1 - h) e, T_left / 2) (h the horizontal fraction of the
+        re-timed swing, e the time since lift-off: :class:`~biped_dcm.swing.
+        RetargetedSwing` ends the horizontal motion at h of the swing, but no sooner than
+        halfway through the time left), each branch linear in T_left; the branch larger at
+        ``time_left`` as ``T_h = scale T_left - shift`` (either branch is at most T_h, so
+        the speed bound it gives is never looser than the true one)."""
+        if p is None:
+            return 1.0, 0.0
+        h, e = float(p.horizontal_fraction), float(p.swing_elapsed)
+        if h * time_left - (1.0 - h) * e >= 0.5 * time_left:
+            return h, (1.0 - h) * e
+        return 0.5, 0.0
 
     def solve(self, p: StepProblem) -> StepDecision:
         """The decision for ``p``: over two steps when ``p.second`` is given and the

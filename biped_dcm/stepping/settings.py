@@ -33,8 +33,10 @@ class SteppingSpec:
         step_length_backward: [m], >= 0.
         width_min: [m], > 0. width_max: [m], >= width_min.
         swing_time_min: shortest swing, lift-off to touch-down [s].
-        swing_speed_max: largest mean horizontal speed of the swing sole over the rest
-            of its swing, per axis [m/s].
+        swing_speed_max: largest mean horizontal speed of the swing sole, per axis,
+            over the rest of its horizontal motion as the re-aimed swing flies it
+            (done at 85 % of the re-timed swing, no sooner than halfway through the
+            time left) [m/s].
         reach_ahead: furthest the next footprint may land ahead of the COM at the
             touch-down, along the walking direction [m] (the swing leg's reach; the COM
             predicted on the LIP with the CoP held, as the DCM; needs the measured COM).
@@ -61,7 +63,7 @@ class SteppingSpec:
     width_min: float = 0.15
     width_max: float = 0.38
     swing_time_min: float = 0.2
-    swing_speed_max: float = 1.2
+    swing_speed_max: float = 2.4
     reach_ahead: float = 0.28
     freeze: float = 0.12
     period: float = 0.01

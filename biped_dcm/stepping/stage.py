@@ -176,6 +176,8 @@ class SteppingStage:
             second=self._second,
             double_support=plan.double_support,
             com=None if com is None else np.asarray(com, dtype=float)[:2],
+            swing_elapsed=t - liftoff,
+            horizontal_fraction=HORIZONTAL_FRACTION,
         )
         self.solves += 1
         try:
