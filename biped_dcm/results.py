@@ -32,6 +32,7 @@ _RECOVERY_CHECKS = (
     ("stance_slip", "sole_slip", "a stance sole slid", 1000.0, "mm"),
     ("foot_tilt", "sole_tilt", "a loaded sole tilted", 1.0, "rad"),
     ("swing_impulse", "swing_impulse", "a swinging foot took", 1.0, "N s"),
+    ("sole_overlap", "sole_overlap", "the soles overlapped", 1000.0, "mm"),
 )
 
 
@@ -44,10 +45,11 @@ def _recovery(
     Recovered on the first tick in ``[i_end, i1)`` with the DCM error back within
     ``spec.dcm_error``, provided that from the push's start until the next push (or the
     run's end) no stance sole slid more than ``spec.sole_slip``, no loaded sole tilted
-    more than ``spec.sole_tilt`` and no swinging foot took more than
-    ``spec.swing_impulse`` from the ground (the robot's per-tick ``series``; the point
-    mass has none). The feet are judged past the DCM's return too: at the margins the
-    catching sole starts to slide just after the DCM is back.
+    more than ``spec.sole_tilt``, no swinging foot took more than
+    ``spec.swing_impulse`` from the ground and the soles did not overlap more than
+    ``spec.sole_overlap`` (the robot's per-tick ``series``; the point mass has none).
+    The feet are judged past the DCM's return too: at the margins the catching sole
+    starts to slide just after the DCM is back.
 
     Returns:
         (that tick or ``None``, ``None`` or why the push was not recovered).

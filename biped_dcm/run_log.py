@@ -77,7 +77,8 @@ class RunLog:
     extra: dict = field(default_factory=dict)
     time_per_tick_us: dict = field(default_factory=dict)
     #: Per-tick physical judgements by the backend (the robot's: ``stance_slip`` [m],
-    #: ``foot_tilt`` [rad], ``swing_impulse`` [N s]); empty on the point mass.
+    #: ``foot_tilt`` [rad], ``swing_impulse`` [N s], ``sole_overlap`` [m]); empty on the
+    #: point mass.
     series: dict = field(default_factory=dict)
     #: With step adjustment, the scenario's plan (``plan`` is then the adapted one the
     #: run ended with); else None.

@@ -142,7 +142,9 @@ class RecoverySpec:
     The DCM must be back within ``dcm_error`` [m] of the plan after the push's end, and
     from the push's start until the next push (or the run's end) no loaded stance sole
     may slide more than ``sole_slip`` [m] or tilt more than ``sole_tilt`` [rad], nor a
-    swinging foot take more than ``swing_impulse`` [N s] from the ground in one swing.
+    swinging foot take more than ``swing_impulse`` [N s] from the ground in one swing,
+    nor the two soles overlap more than ``sole_overlap`` [m] (the model does not collide
+    them: a swing sole passing through the stance sole is no physical step).
     The point mass has no feet: on ``backend = "lip"`` only ``dcm_error`` applies.
     """
 
@@ -150,6 +152,7 @@ class RecoverySpec:
     sole_slip: float = 0.01
     sole_tilt: float = 0.1
     swing_impulse: float = 1.0
+    sole_overlap: float = 0.0
 
 
 @dataclass(frozen=True)

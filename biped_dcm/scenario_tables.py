@@ -331,10 +331,11 @@ def read_recovery(top: _Reader, backend: str) -> RecoverySpec:
         sole_slip=v.number("sole_slip", rd.sole_slip, low=0.0, strict_low=True),
         sole_tilt=v.number("sole_tilt", rd.sole_tilt, low=0.0, strict_low=True),
         swing_impulse=v.number("swing_impulse", rd.swing_impulse, low=0.0, strict_low=True),
+        sole_overlap=v.number("sole_overlap", rd.sole_overlap, low=0.0),
     )
     v.done()
     if backend == "lip":
-        for key in ("sole_slip", "sole_tilt", "swing_impulse"):
+        for key in ("sole_slip", "sole_tilt", "swing_impulse", "sole_overlap"):
             if getattr(recovery, key) != getattr(rd, key):
                 raise v.fail(
                     key,

@@ -170,7 +170,7 @@ KNOWN = {
         "orientation_noise", "encoder_resolution", "encoder_noise", "joint_velocity_noise",
         "force_noise", "torque_noise",
     ],
-    "recovery": ["dcm_error", "sole_slip", "sole_tilt", "swing_impulse"],
+    "recovery": ["dcm_error", "sole_slip", "sole_tilt", "swing_impulse", "sole_overlap"],
     "stepping": [
         "enabled",
         "step_length_forward",
@@ -237,6 +237,7 @@ EDGES = {
     ("recovery", "sole_slip"): [1e-300, 1e300],
     ("recovery", "sole_tilt"): [1e-300, 1e300],
     ("recovery", "swing_impulse"): [1e-300, 1e300],
+    ("recovery", "sole_overlap"): [0.0, 1e300],
     ("stepping", "enabled"): [True, False],
     ("stepping", "step_length_forward"): [1e-300, 0.6],
     ("stepping", "step_length_backward"): [0.0, 0.6],

@@ -8,7 +8,8 @@ that single support) and prints the largest impulse survived and the next one tr
 A push is survived when the run does not fall and the push counts as recovered
 (``recovered_at`` set: the DCM back within 10 mm of the plan, and from the push on no
 stance sole sliding over 10 mm, no loaded sole tilting over 0.1 rad, no swinging foot
-taking over 1 N s from the ground; see ``[recovery]`` in scenarios/README.md). Beside
+taking over 1 N s from the ground, the soles never overlapping; see ``[recovery]`` in
+scenarios/README.md). Beside
 the robot's it prints the point mass's (LIP backend) margins under the same
 controllers, ZMP clamp and push. The robot runs once per state estimator of
 ``--estimators`` (``[sensing] estimator``: the default ``kinematic_inertial``, closed on

@@ -60,6 +60,50 @@ def test_sole_clearance_is_the_gap_between_the_soles_side_by_side(plain):
     assert result["metrics"]["sole_clearance_min"] == pytest.approx(0.18, abs=0.01)
 
 
+def test_sole_overlap_is_the_depth_the_sole_boxes_pass_into_each_other():
+    """The per-tick overlap against the sole boxes' geometry: the right sole box moved
+    sideways into the left one by a known depth (both level, side by side), the series
+    gives that depth, the run's clearance the same negative distance; apart, zero."""
+    import mujoco
+
+    from biped_dcm.backends.mujoco_stepping import SoleClearance
+    from biped_dcm.robot.model import load_mujoco
+
+    model, data = load_mujoco(scene=True)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+    mujoco.mj_forward(model, data)
+    left, right = (model.geom(f"{s}_sole_box").id for s in ("left", "right"))
+    clearance = SoleClearance(model, (left, right))
+    clearance.update(data)  # the keyframe's stance: apart
+    assert clearance.overlap == [0.0] and clearance.minimum > 0.1
+    width = 2.0 * model.geom_size[left][1]
+    for depth in (0.004, 0.02):
+        # level both boxes and put the right one beside the left, overlapping by depth
+        data.geom_xmat[left] = data.geom_xmat[right] = np.eye(3).ravel()
+        data.geom_xpos[right] = data.geom_xpos[left] - [0.0, width - depth, 0.0]
+        clearance.update(data)
+        assert clearance.overlap[-1] == pytest.approx(depth, abs=1e-6)
+    assert clearance.minimum == pytest.approx(-0.02, abs=1e-6)
+    assert clearance.series()["sole_overlap"].shape == (3,)
+
+
+def test_a_recovery_with_the_soles_overlapping_is_no_recovery():
+    """The results judge the overlap series as the other feet conditions: overlapping
+    soles from the push on make the push not recovered, with the depth and time."""
+    from biped_dcm.results import _recovery
+    from biped_dcm.scenario import RecoverySpec
+
+    n = 100
+    err = np.zeros(n)
+    series = {name: np.zeros(n) for name in ("stance_slip", "foot_tilt", "swing_impulse")}
+    series["sole_overlap"] = np.zeros(n)
+    assert _recovery(err, series, RecoverySpec(), 0.001, 10, 20, n) == (20, None)
+    series["sole_overlap"][40] = 0.003
+    tick, why = _recovery(err, series, RecoverySpec(), 0.001, 10, 20, n)
+    assert tick is None and why.startswith("the soles overlapped 3 mm") and "0.040 s" in why
+    assert _recovery(err, series, RecoverySpec(sole_overlap=0.005), 0.001, 10, 20, n)[0] == 20
+
+
 def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot():
     """The case that comes nearest on the robot (measured over both controllers, four
     directions, 40 % and 70 % of the second step: at most 4.4 mm): end-of-step, towards

@@ -405,8 +405,9 @@ class MujocoBackend:
         return self._estimate_view.errors
 
     def run_series(self) -> dict[str, np.ndarray]:
-        """Per-tick physical judgements of the run (:meth:`PhysicalJudge.series`)."""
-        return self.judge.series()
+        """Per-tick physical judgements of the run (:meth:`PhysicalJudge.series`, and
+        the soles' overlap, :meth:`SoleClearance.series`)."""
+        return {**self.judge.series(), **self.clearance.series()}
 
     def close(self) -> None:
         if self._estimate_view is not None:

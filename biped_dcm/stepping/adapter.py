@@ -27,10 +27,10 @@ foot), tau in [e^(w T_lo), e^(w T_hi)]
 (the shortest swing, the freeze at its end, and never longer than planned), and the
 swing sole's speed: |u_i - s_i| <= v_max T_h per axis (of the walking frame), s the
 sole's position now and T_h the time left for its horizontal motion, linear in T_left
-on each time piece below (:meth:`StepAdapter.horizontal_time`), and the swing leg's reach ahead of the COM at the touch-down
-(where the measured COM x0 is given): with the CoP held at c the COM then is
-x(T) = c + e tau / 2 + k / tau, e = xi - c, k = x0 - c - e / 2, and along the walking
-direction h
+on each time piece below (:meth:`StepAdapter.horizontal_time`), and the swing leg's
+reach ahead of the COM at the touch-down (where the measured COM x0 is given): with
+the CoP held at c the COM then is x(T) = c + e tau / 2 + k / tau, e = xi - c,
+k = x0 - c - e / 2, and along the walking direction h
 
     h.u <= reach_ahead + h.x(T)                                       (3)
 
