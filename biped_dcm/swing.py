@@ -27,6 +27,13 @@ from biped_dcm.checks import finite_point
 from biped_dcm.checks import finite_scalar as _finite
 from biped_dcm.errors import SwingError
 
+#: Share of the swing time in which the sole moves horizontally (the torque joint
+#: level's swings, and the step adapter's model of them).
+SWING_HORIZONTAL_FRACTION = 0.85
+#: A re-aimed swing ends its horizontal motion no sooner than this share of the time
+#: left (:class:`RetargetedSwing`; the step adapter's speed bound counts the same).
+RETARGET_MIN_SHARE = 0.5
+
 
 class SwingSample(NamedTuple):
     """Swing-sole reference at one instant, world frame.
@@ -258,7 +265,10 @@ class RetargetedSwing:
         self.horizontal_fraction = getattr(previous, "horizontal_fraction", 1.0)
         self._t0 = t_now
         left = t_end - t_now
-        h_end = max(self.t_start + self.horizontal_fraction * self.duration, t_now + 0.5 * left)
+        h_end = max(
+            self.t_start + self.horizontal_fraction * self.duration,
+            t_now + RETARGET_MIN_SHARE * left,
+        )
         self._h = min(h_end, t_end) - t_now
         self._ch = _hermite(now.position[:2], now.velocity[:2], p1[:2], np.zeros(2), self._h)
         mid = self.t_start + 0.5 * self.duration

@@ -22,12 +22,10 @@ from biped_dcm.backends.mujoco_phase import Support, SupportPhase
 from biped_dcm.errors import IKInputError
 from biped_dcm.gait import GaitSchedule, StepContacts, other
 from biped_dcm.robot.wbc import SwingTask
-from biped_dcm.swing import RetargetedSwing, SwingTrajectory
+from biped_dcm.swing import SWING_HORIZONTAL_FRACTION, RetargetedSwing, SwingTrajectory
 
 _IDENTITY3 = np.eye(3)
 _IDENTITY3.setflags(write=False)
-#: Share of the swing time in which the swing sole moves horizontally.
-SWING_HORIZONTAL_FRACTION = 0.85
 
 
 @dataclass

@@ -78,6 +78,7 @@ import quadprog
 
 from biped_dcm.stepping.replan import WORLD_FORWARD
 from biped_dcm.stepping.settings import LEG_SPAN, SteppingSpec
+from biped_dcm.swing import RETARGET_MIN_SHARE
 
 #: The time left is split into this many equal intervals, one QP on each (the speed
 #: bound's chord is then close to the curve), and the cheapest answer taken.
@@ -329,9 +330,9 @@ class StepAdapter:
         if p is None:
             return 1.0, 0.0
         h, e = float(p.horizontal_fraction), float(p.swing_elapsed)
-        if h * time_left - (1.0 - h) * e >= 0.5 * time_left:
+        if h * time_left - (1.0 - h) * e >= RETARGET_MIN_SHARE * time_left:
             return h, (1.0 - h) * e
-        return 0.5, 0.0
+        return RETARGET_MIN_SHARE, 0.0
 
     def solve(self, p: StepProblem) -> StepDecision:
         """The decision for ``p``: over two steps when ``p.second`` is given and the

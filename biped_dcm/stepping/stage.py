@@ -32,12 +32,10 @@ from biped_dcm.planner import DcmPlan
 from biped_dcm.stepping.adapter import SecondStep, StepAdapter, StepDecision, StepProblem
 from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side
 from biped_dcm.stepping.settings import SteppingSpec
-from biped_dcm.swing import RetargetedSwing, SwingTrajectory
+from biped_dcm.swing import SWING_HORIZONTAL_FRACTION, RetargetedSwing, SwingTrajectory
 
 #: A decision re-makes the plan only if it moves the footprint more than this [m].
 MOVE_TOLERANCE = 1e-3
-#: The swing's horizontal motion ends at this fraction of it (as the robot's targets).
-HORIZONTAL_FRACTION = 0.85
 
 
 class SteppingStage:
@@ -125,7 +123,7 @@ class SteppingStage:
             contacts.t_liftoff,
             contacts.t_touchdown - contacts.t_liftoff,
             self.clearance,
-            HORIZONTAL_FRACTION,
+            SWING_HORIZONTAL_FRACTION,
         )
         self._step = k
         self.last = None
@@ -177,7 +175,7 @@ class SteppingStage:
             double_support=plan.double_support,
             com=None if com is None else np.asarray(com, dtype=float)[:2],
             swing_elapsed=t - liftoff,
-            horizontal_fraction=HORIZONTAL_FRACTION,
+            horizontal_fraction=SWING_HORIZONTAL_FRACTION,
         )
         self.solves += 1
         try:
