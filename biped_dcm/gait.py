@@ -95,7 +95,7 @@ def gait_schedule(plan: DcmPlan, stance_width: float) -> GaitSchedule:
             side_sign = 1.0 if swing == "left" else -1.0
             target = fp[k] + np.array([0.0, side_sign * stance_width])
         t0, t1 = plan.step_start(k), plan.step_end(k)
-        lift = t0 + (plan.double_support if k >= 1 else 0.0)
+        lift = t0 + float(plan.double_supports[k])
         steps.append(
             StepContacts(k, support, swing, fp[k].copy(), feet[swing].copy(), target, t0, lift, t1)
         )

@@ -136,12 +136,17 @@ class DcmPlan:
         step_times: optional per-step durations ``(n,)`` [s], each > D (a plan re-timed
             by step adjustment, :mod:`biped_dcm.stepping`); default every step T. Step k
             then spans [sum of the durations before it, that plus its own].
+        double_supports: optional per-step double-support durations ``(n,)`` [s], each
+            >= 0 and shorter than its step (a step adjustment that shortens the weight
+            transfer onto an adapted footprint); default D for every step k >= 1. Entry
+            0 is ignored: step 0 has none.
 
     Attributes:
         omega: w [1/s].
         footsteps: ``(n, 2)`` [m] (a read-only copy).
         step_time: T [s], the nominal step duration.
-        double_support: D [s].
+        double_support: D [s], the nominal one.
+        double_supports: ``(n,)`` each step's own [s] (0 for step 0, else D unless given).
         n_steps: n.
         step_times: ``(n,)`` per-step durations [s] (all T unless given).
         t_end: their sum, n T when not re-timed [s].
@@ -166,6 +171,7 @@ class DcmPlan:
         initial_com: np.ndarray | None = None,
         double_support: float = 0.0,
         step_times: np.ndarray | None = None,
+        double_supports: np.ndarray | None = None,
     ) -> None:
         try:
             steps = np.array(footsteps, dtype=float)
@@ -189,14 +195,31 @@ class DcmPlan:
         if not 0.0 <= D < T:
             raise PlanError(f"double_support must satisfy 0 <= D < step_time = {T} [s], got {D}")
         n = steps.shape[0]
+        if double_supports is None:
+            transfers = [D] * n
+        else:
+            transfers = [float(v) for v in np.asarray(double_supports, dtype=float).reshape(-1)]
+            if len(transfers) != n or not all(math.isfinite(v) and 0.0 <= v for v in transfers):
+                raise PlanError(
+                    f"double_supports must be {n} finite durations >= 0 [s], "
+                    f"got {double_supports!r}"
+                )
+        transfers[0] = 0.0  # step 0 starts standing on footprint 0: no double support
         if step_times is None:
             durations = [T] * n
+            if not all(v < T for v in transfers):
+                raise PlanError(
+                    f"double_supports must each be < step_time = {T} [s], got {double_supports!r}"
+                )
         else:
             durations = [float(v) for v in np.asarray(step_times, dtype=float).reshape(-1)]
-            if len(durations) != n or not all(math.isfinite(v) and v > D for v in durations):
+            if len(durations) != n or not all(
+                math.isfinite(v) and v > max(d, D if double_supports is None else 0.0)
+                for v, d in zip(durations, transfers, strict=True)
+            ):
                 raise PlanError(
-                    f"step_times must be {n} finite durations > double_support = {D} [s], "
-                    f"got {step_times!r}"
+                    f"step_times must be {n} finite durations > their double supports "
+                    f"({D} [s] unless given per step), got {step_times!r}"
                 )
         xi_end = steps[-1].copy() if dcm_end is None else _as_point(dcm_end, "dcm_end")
         x_init = steps[0].copy() if initial_com is None else _as_point(initial_com, "initial_com")
@@ -207,6 +230,8 @@ class DcmPlan:
         self.footsteps = steps
         self.step_time = T
         self.double_support = D
+        self.double_supports = np.array(transfers)
+        self.double_supports.setflags(write=False)
         self.n_steps = n
         self.step_times = np.array(durations)
         self.step_times.setflags(write=False)
@@ -226,10 +251,11 @@ class DcmPlan:
         for k in range(n):
             t_k = self._step_starts[k]
             t_next = self._step_ends[k]
-            if k >= 1 and D > 0.0:
-                slope = (steps[k] - steps[k - 1]) / D
-                layout.append((t_k, D, k, "double", steps[k - 1], slope))
-                t_k = t_k + D
+            d_k = transfers[k]
+            if k >= 1 and d_k > 0.0:
+                slope = (steps[k] - steps[k - 1]) / d_k
+                layout.append((t_k, d_k, k, "double", steps[k - 1], slope))
+                t_k = t_k + d_k
             layout.append((t_k, t_next - t_k, k, "single", steps[k], np.zeros(2)))
 
         # Backward DCM recursion (12), generalised to linear-ZMP segments.

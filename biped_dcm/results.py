@@ -125,6 +125,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
                 "t_start": t0,
                 "t_end": t1,
                 "t_end_planned": nominal.step_end(k),
+                "double_support": float(plan.double_supports[k]),
                 "footprint": _vec(nominal.footsteps[k]),
                 "footprint_adapted": _vec(plan.footsteps[k]),
                 "zmp_planned": _vec(plan.footsteps[k]),

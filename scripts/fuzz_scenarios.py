@@ -188,6 +188,7 @@ KNOWN = {
         "horizon",
         "weight_step_next",
         "weight_offset_next",
+        "double_support_min",
     ],
 }  # fmt: skip
 
@@ -254,6 +255,7 @@ EDGES = {
     ("stepping", "horizon"): [1, 2],
     ("stepping", "weight_step_next"): [1e-6, 1e6],
     ("stepping", "weight_offset_next"): [1e-6, 1e6],
+    ("stepping", "double_support_min"): [0.0, 10.0],
 }
 
 

@@ -32,6 +32,9 @@ def _plans() -> list[DcmPlan]:
         DcmPlan(SECTION4_STEPS, 0.8, OMEGA, double_support=0.1),
         DcmPlan(irregular, 0.6, 3.5, dcm_end=[0.1, 0.2], initial_com=[-0.05, 0.02],
                 double_support=0.15),
+        # Re-timed, each step with a double support of its own (step adjustment's plans).
+        DcmPlan(SECTION4_STEPS, 1.0, OMEGA, double_support=0.2,
+                step_times=[1.0, 0.83, 1.0, 0.9, 1.0], double_supports=[0.0, 0.2, 0.05, 0.12, 0.1]),
     ]  # fmt: skip
 
 
@@ -89,9 +92,10 @@ def test_dcm_at_t_end_is_dcm_end(plan: DcmPlan):
 
 @pytest.mark.parametrize("plan", _plans())
 def test_dcm_at_step_start_matches_dcm(plan: DcmPlan):
-    """dcm_at_step_start[k] and com_at_step_start[k] are the references at t = k T."""
+    """dcm_at_step_start[k] and com_at_step_start[k] are the references at step k's start
+    (k T unless re-timed; t_end for k = n)."""
     for k in range(plan.n_steps + 1):
-        t = k * plan.step_time
+        t = plan.step_start(k)
         np.testing.assert_allclose(plan.dcm(t), plan.dcm_at_step_start[k], atol=1e-13)
         np.testing.assert_allclose(plan.com(t), plan.com_at_step_start[k], atol=1e-13)
 
@@ -246,6 +250,36 @@ def test_double_support_ramp_is_linear():
         np.testing.assert_array_equal(plan.zmp(k * T + D + 0.3), b)
     assert plan.phase(0.0) == "single"  # step 0 has no double support
     np.testing.assert_array_equal(plan.zmp(0.1), PAPER_STEPS[0])
+
+
+def test_per_step_double_supports_place_each_ramp():
+    """With ``double_supports`` step k's ZMP ramps from footsteps[k-1] to [k] over its own
+    D_k (none where D_k = 0, none for step 0), then rests on footsteps[k]; the lift-off of
+    the gait built on it comes D_k after the step's start."""
+    from biped_dcm.gait import gait_schedule
+
+    ds = [0.3, 0.2, 0.05, 0.0, 0.1, 0.15]  # entry 0 ignored
+    plan = DcmPlan(PAPER_STEPS, T, OMEGA, double_support=0.2, double_supports=ds)
+    np.testing.assert_array_equal(plan.double_supports, [0.0, *ds[1:]])
+    assert plan.phase(0.1) == "single"
+    for k in range(1, plan.n_steps):
+        a, b, d = PAPER_STEPS[k - 1], PAPER_STEPS[k], ds[k]
+        if d == 0.0:
+            assert plan.phase(k * T + 1e-9) == "single"
+            np.testing.assert_array_equal(plan.zmp(k * T + 1e-9), b)
+            continue
+        for frac in (0.0, 0.5, 1.0):
+            np.testing.assert_allclose(plan.zmp(k * T + frac * d), a + frac * (b - a), atol=1e-14)
+        assert plan.phase(k * T + 0.5 * d) == "double"
+        assert plan.phase(k * T + d + 1e-9) == "single"
+    steps = gait_schedule(plan, 0.3).steps
+    for s in steps[1:]:
+        assert s.t_liftoff == pytest.approx(s.t_start + ds[s.index], abs=1e-12)
+    # Every step at the nominal D is the scalar plan, to the last bit.
+    same = DcmPlan(PAPER_STEPS, T, OMEGA, double_support=0.2, double_supports=[0.2] * 6)
+    ref = DcmPlan(PAPER_STEPS, T, OMEGA, double_support=0.2)
+    np.testing.assert_array_equal(same.dcm_at_step_start, ref.dcm_at_step_start)
+    np.testing.assert_array_equal(same.com_at_step_start, ref.com_at_step_start)
 
 
 def test_tiny_double_support_tends_to_the_paper_plan():
@@ -416,6 +450,14 @@ def test_defaults_and_custom_end_points():
         ({"double_support": 1.0}, "double_support"),
         ({"double_support": 1.5}, "double_support"),
         ({"double_support": math.nan}, "double_support"),
+        ({"double_supports": [0.0, 0.2]}, "double_supports must be 6"),
+        ({"double_supports": [0.0, 0.2, -0.1, 0.2, 0.2, 0.2]}, "double_supports"),
+        ({"double_supports": [0.0, 0.2, math.nan, 0.2, 0.2, 0.2]}, "double_supports"),
+        ({"double_supports": [0.0, 0.2, 1.0, 0.2, 0.2, 0.2]}, "double_supports"),
+        (
+            {"double_supports": [0.0, 0.2, 0.6, 0.2, 0.2, 0.2], "step_times": [1, 1, 0.5, 1, 1, 1]},
+            "step_times",
+        ),
         ({"dcm_end": (1.0, 0.0, 0.0)}, "dcm_end"),
         ({"dcm_end": (np.nan, 0.0)}, "dcm_end"),
         ({"dcm_end": "here"}, "dcm_end"),

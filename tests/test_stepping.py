@@ -347,9 +347,16 @@ enabled = {enabled}
 
 
 def _lip_run(
-    kind: str, impulse: float, angle: float, start: float, enabled: bool, horizon: int = 2
+    kind: str,
+    impulse: float,
+    angle: float,
+    start: float,
+    enabled: bool,
+    horizon: int = 2,
+    extra: str = "",
 ):
     text = LIP_WALK.format(kind=kind, enabled=str(enabled).lower()) + f"horizon = {horizon}\n"
+    text += extra
     sc = parse_scenario(tomllib.loads(text))
     a = math.radians(angle)
     push = PushSpec(start, 0.1, (10 * impulse * math.cos(a), 10 * impulse * math.sin(a)))
@@ -388,6 +395,33 @@ def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon
     assert log.plan.step_times[1] < 1.0
     assert result["metrics"]["dcm_error_final"] < 0.01
     np.testing.assert_allclose(log.plan.dcm_end, log.plan.footsteps[-1], atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 90.0, 180.0, 270.0])
+def test_a_2_Ns_push_shortens_no_double_support(angle):
+    """``double_support_min``: the ankle catches a 2 N s push, nothing is decided, every
+    step keeps the plan's double support (and footprints)."""
+    log, result = _lip_run("tracking", 2.0, angle, 1.4, True, extra="double_support_min = 0.05\n")
+    assert result["metrics"]["step_adjustment_max"] <= 0.02
+    assert [s["double_support"] for s in result["steps"]] == [0.0, 0.2, 0.2, 0.2, 0.2]
+    assert result["stepping"]["double_support_min"] == 0.05
+
+
+def test_a_shorter_double_support_after_an_adapted_step_catches_a_larger_push():
+    """End-of-step, 20 N s forward at 40 % of the second step: the point mass falls with
+    the plan's 0.2 s double support after the adapted touch-down and recovers with
+    ``double_support_min = 0.05`` (measured margins 19.5 and 24.25 N s), the adapted
+    step's double support 0.05 s and the plan's elsewhere until the next decision."""
+    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True)
+    assert log.fell
+    assert result["stepping"]["double_support_min"] is None
+    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True, extra="double_support_min = 0.05\n")
+    assert not log.fell
+    assert result["pushes"][0]["recovered_at"] is not None
+    ds = [s["double_support"] for s in result["steps"]]
+    assert ds[0] == 0.0 and ds[1] == 0.2 and ds[2] == 0.05, ds
+    assert all(d in (0.05, 0.2) for d in ds[3:]), ds
+    np.testing.assert_allclose(log.plan.double_supports, ds)
 
 
 class _KeepingRecorder(NullRecorder):

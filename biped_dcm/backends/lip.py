@@ -74,7 +74,7 @@ class LipBackend:
         if self.t >= plan.t_end:
             return self._double.get(plan.n_steps - 1, self._soles[-1])
         k = plan.step_index(self.t)
-        if k >= 1 and self.t - plan.step_start(k) < plan.double_support:
+        if k >= 1 and self.t - plan.step_start(k) < plan.double_supports[k]:
             return self._double[k]
         return self._soles[k]
 

@@ -108,6 +108,7 @@ def adapted_plan(
     spec: SteppingSpec,
     nominal: np.ndarray | None = None,
     footprint_next: np.ndarray | None = None,
+    double_support: float | None = None,
 ) -> DcmPlan:
     """``plan`` with step k ending at ``t_touchdown`` [s] and footprint k+1 at
     ``footprint`` ``(2,)`` [m] (k + 1 < n), footprint k+2 at ``footprint_next`` if
@@ -117,6 +118,21 @@ def adapted_plan(
     times = np.array(plan.step_times, dtype=float)
     times[k] = t_touchdown - plan.step_start(k)
     dcm_end = plan.dcm_end + (fp[-1] - plan.footsteps[-1])
+    transfers = np.array(plan.double_supports, dtype=float)
+    if double_support is not None:
+        transfers[k + 1] = double_support
+    return _plan_like(plan, fp, dcm_end, times, transfers)
+
+
+def with_double_support(plan: DcmPlan, k: int, double_support: float) -> DcmPlan:
+    """``plan`` with step k's double support ``double_support`` [s] (its footprints,
+    times and end unchanged)."""
+    transfers = np.array(plan.double_supports, dtype=float)
+    transfers[k] = double_support
+    return _plan_like(plan, plan.footsteps, plan.dcm_end, plan.step_times, transfers)
+
+
+def _plan_like(plan, fp, dcm_end, times, transfers) -> DcmPlan:
     return DcmPlan(
         fp,
         plan.step_time,
@@ -125,4 +141,5 @@ def adapted_plan(
         initial_com=plan.com_at_step_start[0],
         double_support=plan.double_support,
         step_times=times,
+        double_supports=transfers,
     )

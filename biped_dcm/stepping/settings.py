@@ -55,6 +55,9 @@ class SteppingSpec:
         weight_step_next: cost of moving the footprint after next [1/m^2] (horizon 2).
         weight_offset_next: cost of a DCM offset at the end of the next step other than
             the plan's [1/m^2] (horizon 2).
+        double_support_min: the double support [s] after a touch-down the adapter
+            decides, where shorter than the plan's (the weight moves onto the adapted
+            footprint that much sooner); ``None`` (the default): the plan's.
     """
 
     enabled: bool = False
@@ -74,6 +77,7 @@ class SteppingSpec:
     horizon: int = 2
     weight_step_next: float = 1.0
     weight_offset_next: float = 10.0
+    double_support_min: float | None = None
 
     def period_ticks(self, dt: float) -> int:
         """``period`` in whole ticks of ``dt`` [s]."""
@@ -125,6 +129,10 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon not in HORIZONS:
         raise reader.fail(
             "horizon", f"must be the integer 1 or 2 (steps decided ahead; got {show(horizon)})"
+        )
+    if "double_support_min" in reader.given:
+        values["double_support_min"] = reader.number(
+            "double_support_min", 0.0, low=0.0, high=10.0, unit="s"
         )
     reader.done()
     if values["width_max"] < values["width_min"]:

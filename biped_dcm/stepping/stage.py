@@ -30,7 +30,7 @@ import numpy as np
 from biped_dcm.gait import gait_schedule
 from biped_dcm.planner import DcmPlan
 from biped_dcm.stepping.adapter import SecondStep, StepAdapter, StepDecision, StepProblem
-from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side
+from biped_dcm.stepping.replan import adapted_plan, heading, lateral_side, with_double_support
 from biped_dcm.stepping.settings import SteppingSpec
 from biped_dcm.swing import SWING_HORIZONTAL_FRACTION, RetargetedSwing, SwingTrajectory
 
@@ -88,6 +88,7 @@ class SteppingStage:
         self.failures = 0
         self.solve_time = 0.0
         self._step = -1
+        self._ds_next = 0.0  # the double support after step k's touch-down, if decided
         self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._second: SecondStep | None = None
         self._rows: dict[str, np.ndarray] | None = None
@@ -96,9 +97,16 @@ class SteppingStage:
         """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
         plan = self.plan
         u = np.array(plan.footsteps[k + 1])
-        # The offsets are judged at the end of the double support after each touch-down.
-        ds = plan.double_support
-        b = plan.dcm(plan.step_start(k + 1) + ds) - u
+        # The offsets are judged at the end of the double support after each touch-down:
+        # the plan's, or double_support_min where that is shorter (a step the adapter
+        # decides gets it; the nominal offset is that of the plan with it).
+        ds_next = float(plan.double_supports[k + 1])
+        if self.spec.double_support_min is not None:
+            ds_next = min(ds_next, float(self.spec.double_support_min))
+        self._ds_next = ds_next
+        if ds_next != plan.double_supports[k + 1]:
+            plan = with_double_support(plan, k + 1, ds_next)
+        b = plan.dcm(plan.step_start(k + 1) + ds_next) - u
         contacts = gait_schedule(plan, self.stance_width).steps[k]
         self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
         self._second = None
@@ -108,9 +116,9 @@ class SteppingStage:
             u2 = np.array(plan.footsteps[k + 2])
             self._second = SecondStep(
                 footprint_nominal=u2,
-                offset_nominal=plan.dcm(plan.step_start(k + 2) + ds) - u2,
+                offset_nominal=plan.dcm(plan.step_start(k + 2) + plan.double_supports[k + 2]) - u2,
                 duration=float(plan.step_times[k + 1]),
-                double_support=float(plan.double_support),
+                double_support=ds_next,
                 stance=np.array(plan.footsteps[k]),
                 side=lateral_side(ref, k + 1),
                 heading=h2,
@@ -172,7 +180,7 @@ class SteppingStage:
             time_max=t_td_nom - t,
             heading=heading(self.nominal.footsteps, k),
             second=self._second,
-            double_support=plan.double_support,
+            double_support=self._ds_next,
             com=None if com is None else np.asarray(com, dtype=float)[:2],
             swing_elapsed=t - liftoff,
             horizontal_fraction=SWING_HORIZONTAL_FRACTION,
@@ -196,9 +204,10 @@ class SteppingStage:
         moved = float(np.hypot(*(u - plan.footsteps[k + 1])))
         if u2 is not None:
             moved = max(moved, float(np.hypot(*(u2 - plan.footsteps[k + 2]))))
-        if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt:
+        same_ds = self._ds_next == plan.double_supports[k + 1]
+        if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt and same_ds:
             return None
-        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps, u2)
+        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps, u2, self._ds_next)
         self.swing = RetargetedSwing(self.swing, t, np.array([u[0], u[1], 0.0]), t_new)
         self.plan = new
         self.decisions.append((t, k, u.copy(), t_new))
