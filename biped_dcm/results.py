@@ -216,9 +216,17 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "robot": dataclasses.asdict(sc.robot) if log.backend == "mujoco" else None,
         "sensing": sensing_resolved(sc.sensing, dt) if log.backend == "mujoco" else None,
         "stepping": stepping_resolved(sc.stepping),
+        "recovery": _recovery_resolved(sc.recovery, log.backend),
         "expect": {"outcome": sc.expect.outcome, **sc.expect.thresholds},
         "failures": [],
     }
+
+
+def _recovery_resolved(spec, backend: str) -> dict[str, float]:
+    """The ``[recovery]`` settings that judged the run's pushes (the point mass has no
+    feet: only ``dcm_error``)."""
+    settings = dataclasses.asdict(spec)
+    return settings if backend == "mujoco" else {"dcm_error": settings["dcm_error"]}
 
 
 def evaluate(result: dict[str, Any], log: RunLog) -> dict[str, Any]:

@@ -389,6 +389,10 @@ def test_estimate_and_sensor_channels_are_recorded_every_tick(short_walk):
     rows, result = short_walk
     ticks = round(result["sim_time"] / 0.001)
     assert result["sensing"]["estimator"] == "kinematic_inertial"
+    assert result["recovery"] == {
+        "dcm_error": 0.01, "sole_slip": 0.01, "sole_tilt": 0.1, "swing_impulse": 1.0,
+        "sole_overlap": 0.0,
+    }  # fmt: skip
     for name in ESTIMATE_PLOTS:
         assert len(timed(rows[f"/plots/estimate/{name}"])) == ticks, name
     for name in SENSOR_PLOTS:

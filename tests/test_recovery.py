@@ -87,6 +87,19 @@ def test_the_thresholds_are_scenario_keys():
     assert parse_scenario(tomllib.loads(ROBOT.format(backend="lip")), "<r>").recovery == DEFAULTS
 
 
+def test_the_results_carry_the_settings_that_judged_the_pushes():
+    """The results JSON's ``recovery``: the resolved settings (only ``dcm_error`` on the
+    point mass, which has no feet; the robot's five: tests/test_recording.py)."""
+    from biped_dcm.loop import n_ticks_for, run_scenario
+    from biped_dcm.recording.null import NullRecorder
+    from biped_dcm.results import summarize
+
+    text = ROBOT.format(backend="lip") + "[recovery]\ndcm_error = 0.02\n"
+    sc = parse_scenario(tomllib.loads(text), "<r>")
+    result = summarize(run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt)))
+    assert result["recovery"] == {"dcm_error": 0.02}
+
+
 @pytest.mark.parametrize("key", ["sole_slip", "sole_tilt", "swing_impulse"])
 def test_foot_thresholds_on_the_point_mass_are_refused(key):
     """The point mass has no feet: a foot threshold on backend = "lip" is an error."""
