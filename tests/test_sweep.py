@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -285,6 +286,39 @@ def test_an_interrupted_sweep_keeps_its_finished_cases(tmp_path):
     rows = _rows(tmp_path / "a" / "lip_push-sweep.json")
     assert rows == _rows(tmp_path / "b" / "lip_push-sweep.json")
     assert all(k in rows for k in kept)
+
+
+def test_the_map_keeps_its_labels_clear_of_the_stance_foot_and_the_polygons(tmp_path):
+    """Read back from the map recording: the direction labels lie beyond the largest
+    impulse of the map (clear of every polygon, the rings and the stance foot) and name
+    their axes; the ring labels say N s."""
+    from rerun.chunk import RrdReader
+
+    from biped_dcm.recording.sweep_map import METERS_PER_NS, write_sweep_map
+
+    rows = [
+        {"direction_deg": d, "phase": 0.5, "push_start": 1.6, "impulse_max": m,
+         "impulse_fail": m + 0.5}
+        for d, m in [(0.0, 24.0), (90.0, 20.0), (180.0, 6.0), (270.0, 11.0)]
+    ]  # fmt: skip
+    result = {"name": "x", "controller": "tracking", "backend": "mujoco", "cases": rows,
+              "settings": {"stance_foot": [0.3, 0.3], "max_impulse": 24.0, "duration": 0.1,
+                           "step": 1, "resolution": 0.5}}  # fmt: skip
+    path = write_sweep_map(tmp_path / "map.rrd", load_scenario(ROBOT), result)
+    store = RrdReader(path).stream().collect()
+    found = {}
+    for chunk in store.stream().to_chunks():
+        if chunk.entity_path == "/world/map/axis_labels":
+            batch = chunk.to_record_batch()
+            for name in ("Points3D:positions", "Points3D:labels"):
+                if name in batch.schema.names:
+                    found[name] = batch.column(name).to_pylist()[0]
+    assert found["Points3D:labels"] == ["0 deg: +x, forward", "90 deg: +y, left"]
+    positions = found["Points3D:positions"]
+    for (x, y, _), direction in zip(positions, ((1, 0), (0, 1)), strict=True):
+        offset = (x - 0.3, y - 0.3)
+        assert math.hypot(*offset) > METERS_PER_NS * 24.5  # beyond the 24.5 N s that failed
+        assert offset[0] * direction[0] + offset[1] * direction[1] > METERS_PER_NS * 24.5
 
 
 @pytest.mark.skipif(

@@ -85,18 +85,28 @@ def write_sweep_map(path: str | Path, scenario, result: dict) -> Path:
         rr.Points3D(anchors, labels=labels, radii=0.001, colors=(120, 120, 120)),
         static=True,
     )
+    # The directions' key: short arrows at the stance foot, their labels just outside the
+    # outermost ring (at the foot they would cover it and the small margins; the +x one a
+    # little above its axis, clear of the footprint ahead).
     arrows = [[0.12, 0.0, 0.0], [0.0, 0.12, 0.0]]
     rec.log(
         "world/map/axes",
         rr.Arrows3D(
-            origins=[[center[0], center[1], _Z]] * 2,
-            vectors=arrows,
-            colors=(90, 90, 90),
+            origins=[[center[0], center[1], _Z]] * 2, vectors=arrows, colors=(90, 90, 90),
             radii=0.002,
-            labels=["0 deg: +x, forward", "90 deg: +y, left"],
         ),
         static=True,
-    )
+    )  # fmt: skip
+    out = METERS_PER_NS * (top + 2.0)
+    rec.log(
+        "world/map/axis_labels",
+        rr.Points3D(
+            [[center[0] + out, center[1] + 0.12, _Z], [center[0], center[1] + out, _Z]],
+            labels=["0 deg: +x, forward", "90 deg: +y, left"], radii=0.001,
+            colors=(90, 90, 90),
+        ),
+        static=True,
+    )  # fmt: skip
     phases = sorted({r["phase"] for r in result["cases"]})
     keys = []
     for i, phase in enumerate(phases):
