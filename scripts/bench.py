@@ -28,7 +28,7 @@ backend loads again.
 
 Last, the step adjustment's cost (``[stepping]``), on both backends: the point-mass
 scenario ``scenarios/lip_stepping_push_forward_tracking.toml`` (an 18 N s push the feet
-step out of) and the robot's ``scenarios/push_stepping_forward_tracking.toml`` (15 N s),
+step out of) and the robot's ``scenarios/push_stepping_forward_tracking.toml`` (18 N s),
 each run as many times without recording, and the median of the adapter's and the
 re-plans' wall time averaged over all its ticks, and per solve.
 
