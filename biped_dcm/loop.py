@@ -222,6 +222,7 @@ def run_scenario(
     t_end, n_steps = plan.t_end, plan.n_steps
     reference = plan.reference
     saturated = log.saturated
+    want_zmp = getattr(backend, "want_zmp", None)  # optional (backends.base.Backend)
     backend_record = backend.record
     clamp_fast = ZmpClamp(margin)
     # Stage clocks [s]: measure, controller, advance, recording, whole ticks.
@@ -250,6 +251,8 @@ def run_scenario(
                 zmp, sat = clamp_fast(backend.support_polygon(), wanted)
             else:
                 zmp, sat = wanted, False
+            if want_zmp is not None:
+                want_zmp(wanted)
             push = pushes.at(tick)
             force = push.force
             c2 = clock()

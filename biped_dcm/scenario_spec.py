@@ -120,6 +120,9 @@ class RobotSpec:
         joint_level: how the joint setpoint reaches the motors: ``"torque"`` (the
             whole-body QP, torques to motors) or ``"position"`` (the MJCF's position
             servos track the setpoint, a stabiliser realises the ZMP).
+        cmp_strategy: where the controller wants a ZMP outside the support polygon, ask
+            the whole-body QP for the angular momentum rate that puts the CMP there
+            (torque joint level only; :mod:`biped_dcm.robot.wbc`).
     """
 
     stance_width: float = 0.3
@@ -129,6 +132,7 @@ class RobotSpec:
     kd: float = 40.0
     multibody_offset: bool = True
     joint_level: str = "torque"
+    cmp_strategy: bool = False
 
 
 #: The robot's joint levels (``[robot] joint_level``).

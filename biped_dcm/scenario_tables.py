@@ -297,6 +297,7 @@ def read_robot(
         kd=r.number("kd", defaults.kd, low=0.0, high=1e4),
         multibody_offset=r.boolean("multibody_offset", defaults.multibody_offset),
         joint_level=r.string("joint_level", defaults.joint_level, allowed=JOINT_LEVELS),
+        cmp_strategy=r.boolean("cmp_strategy", defaults.cmp_strategy),
     )
     r.done()
     if robot.joint_level == "position":
@@ -308,6 +309,12 @@ def read_robot(
                     f'joint_level = "torque" (got {show(getattr(robot, key))} with '
                     'joint_level = "position")',
                 )
+        if robot.cmp_strategy:
+            raise r.fail(
+                "cmp_strategy",
+                "asks the whole-body QP for angular momentum: it applies only to "
+                'joint_level = "torque" (got true with joint_level = "position")',
+            )
     if robot_backend and robot.stance_width > robot_max_stance_width(com_height) + 1e-12:
         key = "robot.stance_width" if "stance_width" in r.given else omega_key
         raise ScenarioError(

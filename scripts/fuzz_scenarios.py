@@ -162,6 +162,7 @@ KNOWN = {
         "kd",
         "multibody_offset",
         "joint_level",
+        "cmp_strategy",
     ],
     "expect": ["outcome", "dcm_error_max", "dcm_error_final", "recovery_time_max"],
     "push": ["start", "duration", "force", "body", "point"],

@@ -115,6 +115,8 @@ BAD = [
     (_with(ROBOT, "robot", 'joint_level = "velocity"'), "robot.joint_level"),
     (_with(ROBOT, "robot", "joint_level = 1"), "robot.joint_level"),
     (_with(ROBOT, "robot", 'joint_level = "position"\nkp = 300.0'), "robot.kp"),
+    (_with(ROBOT, "robot", "cmp_strategy = 1"), "robot.cmp_strategy"),
+    (_with(ROBOT, "robot", 'joint_level = "position"\ncmp_strategy = true'), "robot.cmp_strategy"),
     (_with(ROBOT, "robot", 'joint_level = "position"\nkd = 30.0'), "robot.kd"),
 ]
 

@@ -116,3 +116,33 @@ def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot():
     assert not log.fell
     assert result["pushes"][0]["recovered_at"] is not None
     assert result["metrics"]["step_adjustment_max"] <= 0.02
+
+
+def test_the_cmp_strategy_catches_a_backward_push_the_ankle_and_the_step_cannot():
+    """Tracking, 10 N s backward at 40 % of the second step, stepping on (the margin
+    table's setting): with the CoP already at the heel, the run is lost without the CMP
+    strategy (measured margin 9.5 N s) and recovered physically with it (18.5 N s): the
+    feet held, the DCM back."""
+    from pathlib import Path
+
+    from biped_dcm.scenario import load_scenario
+
+    base = load_scenario(
+        Path(__file__).resolve().parents[1] / "scenarios/push_forward_tracking.toml"
+    )
+    sc = dataclasses.replace(
+        base,
+        stepping=dataclasses.replace(base.stepping, enabled=True),
+        pushes=(PushSpec(1.4, 0.1, (-100.0, 0.0)),),
+    )
+    results = {}
+    for cmp_ in (False, True):
+        run = dataclasses.replace(sc, robot=dataclasses.replace(sc.robot, cmp_strategy=cmp_))
+        log = run_scenario(run, NullRecorder(n_ticks_for(run), run.sim.dt))
+        results[cmp_] = (log, evaluate(summarize(log), log))
+    log, result = results[False]
+    assert log.fell or result["pushes"][0]["recovered_at"] is None
+    log, result = results[True]
+    assert not log.fell
+    assert result["pushes"][0]["recovered_at"] is not None, result["pushes"][0]
+    assert result["robot"]["cmp_strategy"] is True

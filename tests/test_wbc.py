@@ -756,3 +756,74 @@ def test_swing_height_and_trunk_yaw_rows_have_weights_of_their_own(robot, sole_h
     # the rest of each QP is the same
     np.testing.assert_array_equal(qps[1].H[nv:], qps[0].H[nv:])
     np.testing.assert_array_equal(qps[1].A, qps[0].A)
+
+
+# --------------------------------------------------------------------------- CMP strategy
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cmp_strategy_asks_for_the_angular_momentum_rate_the_cmp_needs(robot, sole_half, seed):
+    """``want_cmp(r)`` with the momentum task on: the solved motion's dL/dt (Pinocchio's
+    centroidal dynamics of the returned dv, not the kernel's own sums) moves towards
+    F_z (-r_y, r_x, 0), so the CMP, CoP + (dL_y, -dL_x) / F_z, moves towards CoP + r;
+    the CoP itself stays at the command (a hard equality)."""
+    from biped_dcm.robot.wbc import CMP_WEIGHT
+
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    plain = WholeBodyController(robot, sole_half, lip_exact=False)
+    cmp_ = WholeBodyController(
+        robot, sole_half, WbcGains(momentum_weight=CMP_WEIGHT), lip_exact=False
+    )
+    r = np.array([0.03, -0.02])
+    cmp_.want_cmp(r)
+    weight = robot.total_mass * G
+    wanted = weight * np.array([-r[1], r[0], 0.0])
+    sols = {}
+    for name, wbc in (("plain", plain), ("cmp", cmp_)):
+        sol = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+        np.testing.assert_allclose(sol.cop, cop, atol=1e-6)
+        _, _, ldot = centroidal(robot, q, v, sol.dv)
+        fz = sol.forces[:, 2].sum()
+        sols[name] = (ldot, sol.cop + np.array([ldot[1], -ldot[0]]) / fz)
+    gap_plain = np.linalg.norm(sols["plain"][0][:2] - wanted[:2])
+    gap_cmp = np.linalg.norm(sols["cmp"][0][:2] - wanted[:2])
+    # A weighted wish among the posture, trunk and swing tasks of a moving state: it
+    # closes 30-66 % of the gap on these three states (measured).
+    assert gap_cmp < 0.75 * gap_plain, (sols, wanted)
+    step = sols["cmp"][0][:2] - sols["plain"][0][:2]
+    assert step @ (wanted[:2] - sols["plain"][0][:2]) > 0.0
+    cmp_gap = np.linalg.norm(sols["cmp"][1] - (cop + r))
+    assert cmp_gap < 0.75 * np.linalg.norm(sols["plain"][1] - (cop + r))
+
+
+def test_cmp_strategy_caps_the_rate_and_none_asks_for_zero(robot, sole_half):
+    """The wanted rate is capped at CMP_LDOT_MAX in magnitude; ``None`` asks dL/dt = 0."""
+    from biped_dcm.robot.wbc import CMP_LDOT_MAX
+
+    wbc = WholeBodyController(robot, sole_half, WbcGains(momentum_weight=1.0))
+    wanted = wbc._constants.view.ldot_wanted
+    wbc.want_cmp(np.array([1.0, 1.0]))
+    assert np.linalg.norm(wanted) == pytest.approx(CMP_LDOT_MAX, rel=1e-12)
+    np.testing.assert_allclose(wanted / np.linalg.norm(wanted), [-1, 1, 0] / np.sqrt(2))
+    wbc.want_cmp(None)
+    np.testing.assert_array_equal(wanted, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_lip_exact_shifts_the_cop_by_the_rate_not_wanted_only(robot, sole_half, seed):
+    """With the CMP strategy's rate wanted, the multibody offset of the next solve is that
+    of the previous solve's dL/dt less the wanted one (dL/dt from Pinocchio)."""
+    from biped_dcm.robot.wbc import CMP_WEIGHT
+
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    wbc = WholeBodyController(
+        robot, sole_half, WbcGains(momentum_weight=CMP_WEIGHT), lip_exact=True, ldot_filter=0.0
+    )
+    wbc.want_cmp(np.array([0.01, 0.01]))
+    wanted = wbc._constants.view.ldot_wanted.copy()
+    first = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    _, _, ldot = centroidal(robot, q, v, first.dv)
+    rest = ldot - wanted
+    offset = np.array([-rest[1], rest[0]]) / first.forces[:, 2].sum()
+    second = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
+    np.testing.assert_allclose(second.cop, cop + offset, atol=1e-6)

@@ -58,7 +58,11 @@ class Backend(Protocol):
 
     def advance(self, zmp: np.ndarray, push: TickPush) -> None:
         """Realise ``zmp`` ``(2,)`` [m] for one tick with the tick's pushes applied (as the
-        loop's :class:`~biped_dcm.pushes.PushSchedule` gives them; never recomputed)."""
+        loop's :class:`~biped_dcm.pushes.PushSchedule` gives them; never recomputed).
+
+        A backend may also have ``want_zmp(wanted)``: the loop then gives it, before
+        :meth:`advance`, the controller's ZMP before the support-polygon clamp (the robot's
+        CMP strategy asks the body's angular momentum for the difference)."""
 
     def fall_reason(self) -> str | None:
         """Why the robot is deemed fallen, or ``None``."""

@@ -74,7 +74,7 @@ from biped_dcm.pushes import TickPush
 from biped_dcm.robot.ik import IKTargets, WholeBodyIK
 from biped_dcm.robot.limits import joint_level_limits
 from biped_dcm.robot.model import robot_model
-from biped_dcm.robot.wbc import WbcGains, WholeBodyController
+from biped_dcm.robot.wbc import CMP_WEIGHT, WbcGains, WholeBodyController
 from biped_dcm.scenario import Scenario
 from biped_dcm.support import SupportPolygon
 
@@ -149,7 +149,9 @@ class MujocoBackend:
             self.robot, accept_tolerance=IK_ACCEPT[0], accept_rotation_tolerance=IK_ACCEPT[1]
         )
         self.wbc = WholeBodyController(
-            self.robot, self.sole_half, WbcGains(kp=rs.kp, kd=rs.kd), lip_exact=rs.multibody_offset,
+            self.robot, self.sole_half,
+            WbcGains(kp=rs.kp, kd=rs.kd, momentum_weight=CMP_WEIGHT if rs.cmp_strategy else 0.0),
+            lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),
         )  # fmt: skip
         self.joint_level: JointLevel = (
@@ -165,6 +167,8 @@ class MujocoBackend:
         self.metrics = RunMetrics()
         self.clearance = SoleClearance(m, (sole_geom["left"], sole_geom["right"]))
 
+        self._cmp = rs.cmp_strategy and rs.joint_level == "torque"
+        self._wanted: np.ndarray | None = None  # want_zmp's, for the CMP strategy
         self.t = 0.0
         self.tick = 0
         self.q_ref: np.ndarray | None = None
@@ -282,6 +286,12 @@ class MujocoBackend:
     def support_polygon(self) -> SupportPolygon:
         return self.phase.polygon()
 
+    def want_zmp(self, wanted: np.ndarray) -> None:
+        """The controller's ZMP before the clamp (``[robot] cmp_strategy``: the next
+        :meth:`advance` asks the whole-body QP for the angular momentum rate that puts the
+        CMP there)."""
+        self._wanted = wanted
+
     def advance(self, zmp: np.ndarray, push: TickPush) -> None:
         support = self.phase.current
         self._last_stance = support.stance
@@ -314,6 +324,9 @@ class MujocoBackend:
         self.q_ref, self.v_ref = q_ref, v_ref
         c1 = time.perf_counter()
 
+        if self._cmp:
+            wanted = self._wanted if judged else None
+            self.wbc.want_cmp(None if wanted is None else wanted - zmp)
         u = self.joint_level.command(est, q_ref, v_ref, support.stance, zmp, tgt.swing)
         c2 = time.perf_counter()
 

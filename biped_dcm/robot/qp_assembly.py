@@ -6,7 +6,8 @@ Pinocchio terms of the measured state (M, nle, the frame Jacobians and classical
 accelerations the caller gathered, :mod:`biped_dcm.robot.nb_spatial`):
 
 - :func:`assemble`: the joint-space and world-frame tasks (posture, trunk upright, swing
-  sole, stance soles' zero acceleration) into ``H_dv``, ``g_dv``; the corners and the
+  sole, the centroidal angular momentum rate when asked for, stance soles' zero
+  acceleration) into ``H_dv``, ``g_dv``; the corners and the
   contact Jacobian ``J_c^T``; the 6 floating-base dynamics rows and the 2 CoP rows, the
   commanded CoP projected onto the corners' convex hull shrunk by a margin
   (:mod:`biped_dcm.robot.qp_clamp`);
@@ -84,7 +85,7 @@ def _contact_columns(J, p, R, corners_in_sole, k, JcT, corners) -> None:
 def assemble(
     k, work, M, h, e, a_ref, v_ref, v, w, R_base, log_base,
     has_swing, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
-    n_feet, p0, R0, p1, R1, cop_x, cop_y,
+    n_feet, p0, R0, p1, R1, cop_x, cop_y, Ag, dAg,
 ) -> bool:  # fmt: skip
     """The QP of one tick (see the module docstring and :mod:`biped_dcm.robot.wbc`) into
     the workspace record ``work`` (:func:`biped_dcm.robot.qp_kernels.workspace_layout`).
@@ -108,6 +109,8 @@ def assemble(
         n_feet, p0, R0, p1, R1: the stance soles' number, positions and rotations (the
             second ignored when ``n_feet == 1``).
         cop_x, cop_y: the commanded CoP [m].
+        Ag, dAg: the centroidal map and its rate (6, nv) (the angular momentum rate
+            task's, when ``k.momentum_weight`` > 0).
 
     Returns:
         True, or False if the corners' hull has no area (nothing after the corners set).
@@ -153,6 +156,15 @@ def assemble(
         if k.swing_height_weight != k.swing_weight:
             # the sole's height has a weight of its own (the rest of the row's weight)
             _add_task(Hd, gd, J_sw, 2, 1, target[2:3], k.swing_height_weight - k.swing_weight)
+    if k.momentum_weight > 0.0:
+        # The centroidal angular momentum rate dL/dt = (A_g dv + dA_g v)_angular at the
+        # wanted one (the CMP strategy, biped_dcm.robot.wbc).
+        for r in range(3):
+            bias = 0.0
+            for a in range(nv):
+                bias += dAg[3 + r, a] * v[a]
+            target[r] = k.ldot_wanted[r] - bias
+        _add_task(Hd, gd, Ag, 3, 3, target, k.momentum_weight)
     _contact_task(J0, acc0, kc, v, target)
     _add_task(Hd, gd, J0, 0, 6, target, k.contact_weight)
     _contact_columns(J0, p0, R0, corners_in_sole, 0, JcT, corners)

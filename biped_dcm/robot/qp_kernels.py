@@ -105,6 +105,8 @@ def constants_layout(nv: int) -> np.dtype:
         ("contact_damping", F64),  # k_c [1/s]
         ("trunk_weight", F64),
         ("trunk_yaw_weight", F64),  # the trunk task's row about the vertical
+        ("momentum_weight", F64),  # the angular momentum rate task's (0: no such task)
+        ("ldot_wanted", F64, 3),  # [N m] that task's target dL/dt (the CMP strategy's)
         ("swing_weight", F64),
         ("swing_height_weight", F64),  # the swing task's vertical row
         ("contact_weight", F64),
@@ -262,15 +264,17 @@ def tick(
         w = k.posture_weights[1 + swing_side]
     cx, cy = cop[0], cop[1]
     if k.lip_exact != 0:
-        # the multibody offset (e_z x dL/dt) / F_z (see biped_dcm.robot.wbc)
+        # the multibody offset (e_z x dL/dt) / F_z (see biped_dcm.robot.wbc), of the dL/dt
+        # not asked for (the CMP strategy's wanted rate moves the CMP on purpose)
         fz = k.fz
-        cx, cy = cx + -k.ldot[1] / fz, cy + k.ldot[0] / fz
+        cx = cx + -(k.ldot[1] - k.ldot_wanted[1]) / fz
+        cy = cy + (k.ldot[0] - k.ldot_wanted[0]) / fz
     # The base joint's Jacobian (the trunk task reads its angular rows).
     frame_jacobian_lwa(J, p_base, k.chains[2], jac[3])
     if not assemble(
         k, s, M, nle, e, a_ref, v_ref, v, w, R_base, log_base,
         has_swing, p_sw, log_sw, p_sw_ref, v_sw_ref, a_sw_ref,
-        n_feet, p0, R0, p1, R1, cx, cy,
+        n_feet, p0, R0, p1, R1, cx, cy, Ag, dAg,
     ):  # fmt: skip
         return BAD_HULL
     torque_rows(M, nle, v, k.damping, s.JcT, k.torque_min, k.torque_max, s.D, s.d_lo, s.d_hi)

@@ -36,6 +36,18 @@ Because the CoP is a hard equality and the contact forces are unilateral and ins
 friction cones, the ZMP the feet are asked for is always one they can realise: the
 command must already lie inside the support polygon (the loop clamps it).
 
+The CMP strategy (``[robot] cmp_strategy``, off by default): where the DCM controller
+wanted a ZMP outside the support polygon, the feet realise the clamped one and the rest
+is asked of the body's angular momentum. On the LIP the COM obeys the centroidal moment
+pivot, CMP = CoP + (dL_y, -dL_x) / F_z (L the centroidal angular momentum), so with r
+the wanted ZMP less the clamped one the wanted rate is dL/dt = F_z (-r_y, r_x, 0),
+capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's weight. A task
+``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L = :data:`CMP_WEIGHT`; held at
+dL/dt = 0 while nothing is wanted) asks for it, and the multibody offset below then
+shifts the CoP by the dL/dt not wanted only. The CoP still stays inside the support
+polygon; only the CMP may leave it, by leaning or swinging the body, for as long as the
+posture and trunk tasks let it.
+
 Solving it (:mod:`biped_dcm.robot.qp_kernels`, compiled): the QP is assembled from the
 Pinocchio quantities and solved by a dual active-set iteration (Goldfarb-Idnani, each
 step a range-space KKT solve, :mod:`biped_dcm.robot.qp_active_set`) warm-started from
@@ -73,6 +85,10 @@ from biped_dcm.scenario_spec import RobotSpec
 FORCE_SCALE = kern.FORCE_SCALE  # [N] unit of the force unknowns inside the QP
 _warm = False  # the kernels are loaded (qp_kernels.warm_up) once per process
 COP_MARGIN = 1e-3  # [m] the solved CoP keeps this far inside the stance corners' hull
+#: The CMP strategy's task weight (on dL/dt in N m) and the largest angular momentum
+#: rate it asks for [N m] (about what the trunk's righting after a 7 N s push gives).
+CMP_WEIGHT = 10.0
+CMP_LDOT_MAX = 30.0
 
 
 @dataclass(frozen=True)
@@ -98,6 +114,8 @@ class WbcGains:
         task_kp, task_kd: PD gains of those two tasks [1/s^2], [1/s].
         friction_safety: the fraction of the model's friction pyramid the QP may use
             (``mu_p = friction_safety * JointLevelLimits.pyramid_friction``), in (0, 1].
+        momentum_weight: weight of the centroidal angular momentum rate task (0: none;
+            the CMP strategy's is :data:`CMP_WEIGHT`), on dL/dt in N m.
     """
 
     kp: float = RobotSpec.kp
@@ -115,6 +133,7 @@ class WbcGains:
     task_kd: float = 40.0
     contact_damping: float = 20.0
     friction_safety: float = 0.7
+    momentum_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -234,6 +253,8 @@ class WholeBodyController:
         c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
         c.swing_height_weight[...] = g.swing_height_weight
         c.trunk_yaw_weight[...] = g.trunk_yaw_weight
+        c.momentum_weight[...] = g.momentum_weight
+        c.ldot_wanted[:] = 0.0
         c.contact_weight[...] = g.contact_weight
         c.force_weight[...], c.mu[...] = self._h_force, self._mu
         c.cop_margin[...] = COP_MARGIN
@@ -244,7 +265,7 @@ class WholeBodyController:
         c.ldot_alpha[...] = -math.expm1(-dt / ldot_filter) if ldot_filter > 0.0 else 1.0
         c.torque_min[:] = self.torque_min_pin
         c.torque_max[:] = self.torque_max_pin
-        weight = robot.total_mass * 9.81
+        weight = self._weight = robot.total_mass * 9.81
         c.half_weight[...] = 0.5 * weight
         c.fz[...] = weight  # until a first solve
         c.lip_exact[...] = 1 if lip_exact else 0
@@ -378,6 +399,22 @@ class WholeBodyController:
         if self._constants.view.at_limit > 0:
             self.torque_limited += 1
         return ws.solution
+
+    def want_cmp(self, offset: np.ndarray | None) -> None:
+        """The CMP strategy: ask the next solves for the angular momentum rate that puts
+        the CMP ``offset`` (2,) [m] from the CoP (the wanted ZMP less the clamped one;
+        None or zero: dL/dt = 0), capped at :data:`CMP_LDOT_MAX`. Needs a
+        ``momentum_weight`` > 0 to act."""
+        wanted = self._constants.view.ldot_wanted
+        if offset is None:
+            wanted[:] = 0.0
+            return
+        fz = self._weight
+        lx, ly = -fz * float(offset[1]), fz * float(offset[0])
+        n = math.hypot(lx, ly)
+        if n > CMP_LDOT_MAX:
+            lx, ly = lx * CMP_LDOT_MAX / n, ly * CMP_LDOT_MAX / n
+        wanted[0], wanted[1], wanted[2] = lx, ly, 0.0
 
     @property
     def filtered_ldot(self) -> np.ndarray:
