@@ -213,9 +213,11 @@ class DcmPlan:
                 )
         else:
             durations = [float(v) for v in np.asarray(step_times, dtype=float).reshape(-1)]
+            # each step longer than its double support (than D for every step, step 0's
+            # included, unless given per step)
+            floors = [D] * n if double_supports is None else transfers
             if len(durations) != n or not all(
-                math.isfinite(v) and v > max(d, D if double_supports is None else 0.0)
-                for v, d in zip(durations, transfers, strict=True)
+                math.isfinite(v) and v > f for v, f in zip(durations, floors, strict=True)
             ):
                 raise PlanError(
                     f"step_times must be {n} finite durations > their double supports "

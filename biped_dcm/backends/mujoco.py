@@ -148,9 +148,10 @@ class MujocoBackend:
         self.ik = WholeBodyIK(
             self.robot, accept_tolerance=IK_ACCEPT[0], accept_rotation_tolerance=IK_ACCEPT[1]
         )
+        self._cmp = rs.cmp_strategy and rs.joint_level == "torque"
         self.wbc = WholeBodyController(
             self.robot, self.sole_half,
-            WbcGains(kp=rs.kp, kd=rs.kd, momentum_weight=CMP_WEIGHT if rs.cmp_strategy else 0.0),
+            WbcGains(kp=rs.kp, kd=rs.kd, momentum_weight=CMP_WEIGHT if self._cmp else 0.0),
             lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),
         )  # fmt: skip
@@ -167,7 +168,6 @@ class MujocoBackend:
         self.metrics = RunMetrics()
         self.clearance = SoleClearance(m, (sole_geom["left"], sole_geom["right"]))
 
-        self._cmp = rs.cmp_strategy and rs.joint_level == "torque"
         self._wanted: np.ndarray | None = None  # want_zmp's, for the CMP strategy
         self.t = 0.0
         self.tick = 0
