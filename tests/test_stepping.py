@@ -149,6 +149,10 @@ def test_qp_equals_its_closed_form_where_no_constraint_is_active(double_support)
         np.testing.assert_allclose(d.offset, p.cop + d.tau * e - d.footprint, atol=1e-12)
         end = beta * d.tau * e + gamma * (p.cop - d.footprint)
         np.testing.assert_allclose(end, x[3:], atol=1e-9)
+        # The decision's cost is J at the KKT solution (what the stage compares).
+        nominal = [*p.footprint_nominal, math.exp(OMEGA * p.time_nominal), *p.offset_nominal]
+        weights = [WIDE.weight_step] * 2 + [WIDE.weight_time] + [WIDE.weight_offset] * 2
+        np.testing.assert_allclose(d.cost, np.sum(weights * (x - nominal) ** 2), rtol=1e-7)
         checked += 1
     assert checked >= 20
 
@@ -424,6 +428,36 @@ def test_a_shorter_double_support_after_an_adapted_step_catches_a_larger_push():
     np.testing.assert_allclose(log.plan.double_supports, ds)
 
 
+@pytest.mark.parametrize(
+    ("angle", "impulse", "start"), [(90.0, 4.0, 1.4), (90.0, 6.0, 1.7), (270.0, 4.0, 1.7)]
+)
+def test_a_push_the_plans_double_support_absorbs_keeps_it(angle, impulse, start):
+    """End-of-step, sideways at 40 % or 70 % of the second step: the adapter moves the
+    footprint (measured 30 to 112 mm) and at every decision the plan's 0.2 s double
+    support costs less than ``double_support_min = 0.05``: the run keeps every double
+    support and places the feet exactly where the run without the option does."""
+    log0, result0 = _lip_run("end_of_step", impulse, angle, start, True)
+    extra = "double_support_min = 0.05\n"
+    log, result = _lip_run("end_of_step", impulse, angle, start, True, extra=extra)
+    assert not log.fell
+    assert result["metrics"]["step_adjustment_max"] > 0.02
+    assert [s["double_support"] for s in result["steps"]] == [0.0, 0.2, 0.2, 0.2, 0.2]
+    np.testing.assert_array_equal(log.plan.footsteps, log0.plan.footsteps)
+    assert result["metrics"]["step_adjustment_max"] == result0["metrics"]["step_adjustment_max"]
+
+
+def test_the_short_double_support_where_it_costs_less_moves_the_step_less():
+    """End-of-step, 8 N s forward at 40 % of the second step: the short ramp is the
+    cheaper decision, the adapted step gets it and moves less than with the plan's
+    double support alone (measured 41.5 against 59.4 mm)."""
+    _, result0 = _lip_run("end_of_step", 8.0, 0.0, 1.4, True)
+    log, result = _lip_run("end_of_step", 8.0, 0.0, 1.4, True, extra="double_support_min = 0.05\n")
+    assert not log.fell
+    assert [s["double_support"] for s in result["steps"]][:3] == [0.0, 0.2, 0.05]
+    moved, moved0 = (r["metrics"]["step_adjustment_max"] for r in (result, result0))
+    assert 0.0 < moved < moved0
+
+
 class _KeepingRecorder(NullRecorder):
     """A NullRecorder that keeps its channels by entity."""
 
@@ -630,6 +664,25 @@ def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active(double
         np.testing.assert_allclose(d.footprint + d.offset, xi1, atol=1e-12)
         np.testing.assert_allclose(E * (xi1 - p.cop) + gamma * (p.cop - u1), x[3:5], atol=1e-8)
         np.testing.assert_allclose(E * (xi2 - u1) + gamma * (u1 - u2), x[7:9], atol=1e-7)
+        s, q = adapter.spec, p.second
+        A = adapter.second_step_map(q)[0]
+        nominal = np.concatenate(
+            [
+                p.footprint_nominal,
+                [math.exp(OMEGA * p.time_nominal)],
+                p.offset_nominal,
+                q.footprint_nominal,
+                q.offset_nominal,
+            ]
+        )
+        weights = np.array(
+            [s.weight_step] * 2
+            + [s.weight_time]
+            + [s.weight_offset] * 2
+            + [s.weight_step_next] * 2
+            + [s.weight_offset_next / A**2] * 2
+        )
+        np.testing.assert_allclose(d.cost, np.sum(weights * (x - nominal) ** 2), rtol=1e-6)
         checked += 1
     assert checked >= 50
 

@@ -175,6 +175,9 @@ class StepDecision:
             or None (one step).
         offset_next: the predicted DCM at the end of the next step minus u2 ``(2,)``,
             or None.
+        cost: J of the module docstring at the answer (with the two-step terms over two
+            steps), the same units whatever the problem's double support, so that
+            decisions on two double supports can be compared.
     """
 
     footprint: np.ndarray
@@ -183,6 +186,7 @@ class StepDecision:
     offset: np.ndarray
     footprint_next: np.ndarray | None = None
     offset_next: np.ndarray | None = None
+    cost: float = math.nan
 
 
 class StepAdapter:
@@ -437,6 +441,7 @@ class StepAdapter:
         u, u2 = x[:2].copy(), x[3:].copy()
         tau = float(min(max(x[2], tau_lo), tau_hi))
         xi1 = c + tau * e
+        xf = np.array([u[0], u[1], tau, u2[0], u2[1]])
         return StepDecision(
             footprint=u,
             time_left=math.log(tau) / w,
@@ -444,6 +449,7 @@ class StepAdapter:
             offset=xi1 - u,
             footprint_next=u2,
             offset_next=A * xi1 + B * u + (1.0 - A - B) * ps - u2,
+            cost=float(sum(wt * np.sum((M @ xf - m) ** 2) for wt, M, m in terms)),
         )
 
     def _solve_one(self, p: StepProblem) -> StepDecision:
@@ -484,9 +490,11 @@ class StepAdapter:
         tau_lo, tau_hi = self.tau_bounds(t_lo, t_hi)
         u = x[:2].copy()
         tau = float(min(max(x[2], tau_lo), tau_hi))
+        db = r + tau * eg - gamma * u  # b - b_nom by (2)
         return StepDecision(
             footprint=u,
             time_left=math.log(tau) / w,
             tau=tau,
             offset=c + tau * e - u,
+            cost=wu * float(np.sum((u - un) ** 2)) + wt * (tau - tn) ** 2 + wb * float(db @ db),
         )

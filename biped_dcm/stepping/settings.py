@@ -55,9 +55,10 @@ class SteppingSpec:
         weight_step_next: cost of moving the footprint after next [1/m^2] (horizon 2).
         weight_offset_next: cost of a DCM offset at the end of the next step other than
             the plan's [1/m^2] (horizon 2).
-        double_support_min: the double support [s] after a touch-down the adapter
-            decides, where shorter than the plan's (the weight moves onto the adapted
-            footprint that much sooner); ``None`` (the default): the plan's.
+        double_support_min: a shorter double support [s] the adapter may give the
+            step after a touch-down it decides (the weight moves onto the adapted
+            footprint that much sooner), where that decision costs less than with the
+            plan's; ``None`` (the default): always the plan's.
     """
 
     enabled: bool = False

@@ -13,7 +13,12 @@ Per tick, in single support of a step k that has a next footprint (k + 1 < n), e
    to that share, against the step's nominal footprint, time and DCM offset (those of
    the plan when the step's single support began); with ``horizon = 2`` and a step
    after the next in the plan, also footprint k+2, against the plan's DCM offset at the
-   end of step k+1.
+   end of step k+1. With ``double_support_min`` shorter than the plan's double support
+   after the touch-down, it decides twice, the offsets judged at the end of either
+   ramp against the nominal plan with that ramp, and keeps the cheaper decision (its
+   cost J in one unit): a push the plan's ramp can absorb keeps it; a step once given
+   the short ramp keeps it (the plan's may give way to it as a push goes on, never the
+   other way).
 3. If the decision moves the footprint more than 1 mm or the touch-down by a tick, the
    plan is re-made (:func:`~.replan.adapted_plan`) and the swing re-aimed
    (:class:`~biped_dcm.swing.RetargetedSwing`); the new plan is returned for the loop,
@@ -88,41 +93,26 @@ class SteppingStage:
         self.failures = 0
         self.solve_time = 0.0
         self._step = -1
-        self._ds_next = 0.0  # the double support after step k's touch-down, if decided
-        self._nominal: tuple[np.ndarray, np.ndarray, float, float] | None = None
-        self._second: SecondStep | None = None
+        self._nominal: tuple[np.ndarray, float, float] | None = None
+        self._candidates: list[tuple[float, np.ndarray, SecondStep | None]] = []
         self._rows: dict[str, np.ndarray] | None = None
 
     def _begin(self, k: int) -> None:
-        """Record step k's nominal footprint, offset, touch-down and lift-off; its swing."""
+        """Record step k's nominal footprint, touch-down and lift-off, the nominal DCM
+        offsets for each double support the decision may give step k+1; its swing."""
         plan = self.plan
         u = np.array(plan.footsteps[k + 1])
-        # The offsets are judged at the end of the double support after each touch-down:
-        # the plan's, or double_support_min where that is shorter (a step the adapter
-        # decides gets it; the nominal offset is that of the plan with it).
-        ds_next = float(plan.double_supports[k + 1])
-        if self.spec.double_support_min is not None:
-            ds_next = min(ds_next, float(self.spec.double_support_min))
-        self._ds_next = ds_next
-        if ds_next != plan.double_supports[k + 1]:
-            plan = with_double_support(plan, k + 1, ds_next)
-        b = plan.dcm(plan.step_start(k + 1) + ds_next) - u
         contacts = gait_schedule(plan, self.stance_width).steps[k]
-        self._nominal = (u, b, plan.step_end(k), contacts.t_liftoff)
-        self._second = None
-        if self.spec.horizon >= 2 and k + 2 < plan.n_steps:
-            ref = self.nominal.footsteps
-            h2 = heading(ref, k + 1)
-            u2 = np.array(plan.footsteps[k + 2])
-            self._second = SecondStep(
-                footprint_nominal=u2,
-                offset_nominal=plan.dcm(plan.step_start(k + 2) + plan.double_supports[k + 2]) - u2,
-                duration=float(plan.step_times[k + 1]),
-                double_support=ds_next,
-                stance=np.array(plan.footsteps[k]),
-                side=lateral_side(ref, k + 1),
-                heading=h2,
-                ahead=float(h2 @ (ref[k + 2] - ref[k + 1])),
+        self._nominal = (u, plan.step_end(k), contacts.t_liftoff)
+        # The offsets are judged at the end of the double support after each touch-down.
+        # The plan's is always a candidate; double_support_min, where shorter, is another
+        # (its nominal offsets those of the plan with the short ramp), and each decision
+        # takes the cheaper of the two (_decide).
+        self._candidates = [self._candidate(plan, k, float(plan.double_supports[k + 1]))]
+        short = self.spec.double_support_min
+        if short is not None and float(short) < plan.double_supports[k + 1]:
+            self._candidates.append(
+                self._candidate(with_double_support(plan, k + 1, float(short)), k, float(short))
             )
         start = np.array([*contacts.swing_from, 0.0])
         self.swing = SwingTrajectory(
@@ -135,6 +125,29 @@ class SteppingStage:
         )
         self._step = k
         self.last = None
+
+    def _candidate(self, plan: DcmPlan, k: int, ds: float) -> tuple:
+        """``(ds, b_nom, second)`` for step k+1's double support ``ds`` [s] on ``plan``
+        (the plan with that double support): the nominal offset at its end and, for the
+        two-step horizon, the step after next."""
+        u = np.array(plan.footsteps[k + 1])
+        b = plan.dcm(plan.step_start(k + 1) + ds) - u
+        second = None
+        if self.spec.horizon >= 2 and k + 2 < plan.n_steps:
+            ref = self.nominal.footsteps
+            h2 = heading(ref, k + 1)
+            u2 = np.array(plan.footsteps[k + 2])
+            second = SecondStep(
+                footprint_nominal=u2,
+                offset_nominal=plan.dcm(plan.step_start(k + 2) + plan.double_supports[k + 2]) - u2,
+                duration=float(plan.step_times[k + 1]),
+                double_support=ds,
+                stance=np.array(plan.footsteps[k]),
+                side=lateral_side(ref, k + 1),
+                heading=h2,
+                ahead=float(h2 @ (ref[k + 2] - ref[k + 1])),
+            )
+        return ds, b, second
 
     def update(self, tick: int, t: float, dcm: np.ndarray, com=None) -> DcmPlan | None:
         """The new plan if this tick's decision re-made it, else None."""
@@ -166,31 +179,38 @@ class SteppingStage:
         d = tau / (tau - 1.0) * (dcm - plan.dcm(t))
         if abs(d[0]) <= self.ankle[0] and abs(d[1]) <= self.ankle[1]:
             return None
-        u_nom, b_nom, t_td_nom, liftoff = self._nominal
-        problem = StepProblem(
-            stance=stance,
-            side=lateral_side(self.nominal.footsteps, k),
-            dcm=dcm,
-            cop=stance + np.clip(d, -self.ankle, self.ankle),
-            swing=self.swing.sample(t).position[:2],
-            footprint_nominal=u_nom,
-            offset_nominal=b_nom,
-            time_nominal=t_td_nom - t,
-            time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
-            time_max=t_td_nom - t,
-            heading=heading(self.nominal.footsteps, k),
-            second=self._second,
-            double_support=self._ds_next,
-            com=None if com is None else np.asarray(com, dtype=float)[:2],
-            swing_elapsed=t - liftoff,
-            horizontal_fraction=SWING_HORIZONTAL_FRACTION,
-        )
+        u_nom, t_td_nom, liftoff = self._nominal
+        best = None
+        for ds, b_nom, second in self._candidates:
+            problem = StepProblem(
+                stance=stance,
+                side=lateral_side(self.nominal.footsteps, k),
+                dcm=dcm,
+                cop=stance + np.clip(d, -self.ankle, self.ankle),
+                swing=self.swing.sample(t).position[:2],
+                footprint_nominal=u_nom,
+                offset_nominal=b_nom,
+                time_nominal=t_td_nom - t,
+                time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
+                time_max=t_td_nom - t,
+                heading=heading(self.nominal.footsteps, k),
+                second=second,
+                double_support=ds,
+                com=None if com is None else np.asarray(com, dtype=float)[:2],
+                swing_elapsed=t - liftoff,
+                horizontal_fraction=SWING_HORIZONTAL_FRACTION,
+            )
+            try:
+                decision = self.adapter.solve(problem)
+            except ValueError:
+                continue
+            if best is None or decision.cost < best[1].cost:
+                best = (problem, decision)
         self.solves += 1
-        try:
-            decision = self.adapter.solve(problem)
-        except ValueError:
+        if best is None:
             self.failures += 1
             return None
+        problem, decision = best
         finite = np.all(np.isfinite(decision.footprint)) and math.isfinite(decision.time_left)
         if decision.footprint_next is not None:
             finite = finite and np.all(np.isfinite(decision.footprint_next))
@@ -204,10 +224,16 @@ class SteppingStage:
         moved = float(np.hypot(*(u - plan.footsteps[k + 1])))
         if u2 is not None:
             moved = max(moved, float(np.hypot(*(u2 - plan.footsteps[k + 2]))))
-        same_ds = self._ds_next == plan.double_supports[k + 1]
+        ds = problem.double_support
+        same_ds = ds == plan.double_supports[k + 1]
         if moved <= MOVE_TOLERANCE and abs(t_new - plan.step_end(k)) < 0.5 * dt and same_ds:
             return None
-        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps, u2, self._ds_next)
+        new = adapted_plan(plan, k, u, t_new, spec, self.nominal.footsteps, u2, ds)
+        # A step once given the short double support keeps it: the plan's ramp may give
+        # way to the short one as a push goes on, never the other way (at most one
+        # switch of the reference, no chattering between the two).
+        if ds != self._candidates[0][0]:
+            self._candidates = [c for c in self._candidates if c[0] == ds]
         self.swing = RetargetedSwing(self.swing, t, np.array([u[0], u[1], 0.0]), t_new)
         self.plan = new
         self.decisions.append((t, k, u.copy(), t_new))
