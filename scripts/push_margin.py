@@ -25,6 +25,11 @@ other moments (1.4 and 1.7 s are 40 % and 70 % of the second step).
         [--controllers end_of_step tracking] [--directions forward ...]
         [--backends mujoco lip] [--estimators kinematic_inertial ground_truth]
         [--stepping off|on|both] [--starts 1.55 ...]
+        [--set TABLE.KEY=VALUE ...]
+
+``--set`` changes a scenario key for every run (a TOML value, e.g. ``--set
+stepping.double_support_min=0.05 robot.cmp_strategy=true``), validated as a scenario
+file's would be.
 
 Every figure printed comes from a simulation run; nothing is extrapolated.
 """
@@ -77,10 +82,14 @@ def main(argv: list[str] | None = None) -> int:
         default="torque",
         help="the robot's [robot] joint_level (the point mass has none)",
     )
+    ap.add_argument(
+        "--set", nargs="+", default=[], metavar="TABLE.KEY=VALUE",
+        help="a scenario key for every run, its value in TOML (e.g. robot.cmp_strategy=true)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
-    from biped_dcm.scenario import load_scenario
+    from biped_dcm.errors import BipedDCMError
     from biped_dcm.sweep import Case, SweepSettings, bisect_case
     from biped_dcm.sweep.engines import ProcessEngine
 
@@ -90,7 +99,11 @@ def main(argv: list[str] | None = None) -> int:
         max_impulse=args.max_impulse,
         resolution=args.tolerance,
     )
-    base = load_scenario(BASE)
+    try:
+        base = _base_scenario(args.set)
+    except BipedDCMError as exc:
+        print(f"push_margin.py: {exc}", file=sys.stderr)
+        return 2
     ss_start = base.plan.step_time + base.plan.double_support  # second step's single support
     ss_len = base.plan.step_time - base.plan.double_support
     robot = dataclasses.replace(base.robot, joint_level=args.joint_level)
@@ -168,6 +181,39 @@ def main(argv: list[str] | None = None) -> int:
                         )
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return 0
+
+
+def _base_scenario(settings: list[str]):
+    """The base scenario with each ``TABLE.KEY=VALUE`` of ``--set`` applied.
+
+    Raises:
+        BipedDCMError: a malformed setting, or a value the scenario rejects (the message
+            names the key and the value).
+    """
+    import tomllib
+
+    from biped_dcm.errors import UsageError
+    from biped_dcm.scenario import parse_scenario
+
+    with BASE.open("rb") as f:
+        doc = tomllib.load(f)
+    for item in settings:
+        key, sep, text = item.partition("=")
+        path = key.strip().split(".")
+        if not sep or not all(path):
+            raise UsageError(f"--set {item!r}: expected TABLE.KEY=VALUE")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise UsageError(f"--set {key}: {text!r} is not a TOML value") from None
+        table = doc
+        for name in path[:-1]:
+            table = table.setdefault(name, {})
+            if not isinstance(table, dict):
+                raise UsageError(f"--set {key}: {name!r} is not a table")
+        table[path[-1]] = value
+    where = f"{BASE} with --set " + " ".join(settings) if settings else str(BASE)
+    return parse_scenario(doc, where)
 
 
 if __name__ == "__main__":

@@ -70,3 +70,35 @@ def test_push_margin_script_prints_the_point_mass_margin():
     row = next(line for line in proc.stdout.splitlines() if line.startswith("tracking"))
     lo, hi = map(float, re.findall(r"\d+\.\d+", row)[:2])
     assert 0 < lo < hi <= lo + 2.0 and "dcm_diverged" in row, row
+
+
+def test_push_margin_set_changes_a_scenario_key_and_names_a_bad_one():
+    """``--set TABLE.KEY=VALUE``: a valid setting runs (the point mass with stepping and
+    the short double support); a value the scenario rejects, or a malformed setting,
+    exits 2 with a message naming the key and the value, no traceback."""
+    import subprocess
+    import sys
+
+    script = [sys.executable, str(ROOT / "scripts" / "push_margin.py")]
+    proc = subprocess.run(
+        [*script, "--backends", "lip", "--controllers", "tracking", "--directions", "forward",
+         "--stepping", "on", "--tolerance", "4", "--jobs", "1",
+         "--set", "stepping.double_support_min=0.05"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert any(line.startswith("tracking") for line in proc.stdout.splitlines())
+    for setting, named in [
+        ("stepping.double_support_min=-0.1", ["stepping.double_support_min", "-0.1"]),
+        ("stepping.double_support_min=short", ["stepping.double_support_min", "short"]),
+        ("double_support_min", ["double_support_min", "TABLE.KEY=VALUE"]),
+        ("plan.step_time.x=1", ["plan.step_time", "not a table"]),
+    ]:
+        proc = subprocess.run(
+            [*script, "--backends", "lip", "--set", setting],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert proc.returncode == 2, (setting, proc.stderr)
+        assert "Traceback" not in proc.stderr, proc.stderr
+        for word in named:
+            assert word in proc.stderr, (setting, proc.stderr)
