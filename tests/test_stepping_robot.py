@@ -104,13 +104,25 @@ def test_a_recovery_with_the_soles_overlapping_is_no_recovery():
     assert _recovery(err, series, RecoverySpec(sole_overlap=0.005), 0.001, 10, 20, n)[0] == 20
 
 
-def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot():
-    """The case that comes nearest on the robot (measured over both controllers, four
-    directions, 40 % and 70 % of the second step: at most 4.4 mm): end-of-step, towards
-    the stance side, late in the step."""
+@pytest.mark.parametrize(
+    ("options", "force_y"),
+    [
+        ("", 20.0),
+        ("double_support_min = 0.05\n", 20.0),
+        ("double_support_min = 0.05\n[robot]\ncmp_strategy = true\n", -20.0),
+    ],
+    ids=["defaults", "double_support_min", "both_options"],
+)
+def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, force_y):
+    """The cases that come nearest on the robot (measured over both controllers, four
+    directions, 40 % and 70 % of the second step), end-of-step late in the step: at the
+    defaults towards the stance side (at most 4.4 mm over the 16); with
+    ``double_support_min = 0.05`` the same push (4.4 mm; 97-99 mm when the short double
+    support was given to every decided step, not only where it costs less); with the
+    CMP strategy as well, towards the swing side (11.2 mm)."""
     text = WALK.format(enabled="true").replace('kind = "tracking"', 'kind = "end_of_step"')
-    sc = parse_scenario(tomllib.loads(text))
-    sc = dataclasses.replace(sc, pushes=(PushSpec(1.7, 0.1, (0.0, 20.0)),))
+    sc = parse_scenario(tomllib.loads(text + options))
+    sc = dataclasses.replace(sc, pushes=(PushSpec(1.7, 0.1, (0.0, force_y)),))
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
     result = evaluate(summarize(log), log)
     assert not log.fell
