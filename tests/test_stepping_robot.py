@@ -105,24 +105,24 @@ def test_a_recovery_with_the_soles_overlapping_is_no_recovery():
 
 
 @pytest.mark.parametrize(
-    ("options", "force_y"),
+    ("options", "start", "force_y"),
     [
-        ("", 20.0),
-        ("double_support_min = 0.05\n", 20.0),
-        ("double_support_min = 0.05\n[robot]\ncmp_strategy = true\n", -20.0),
+        ("", 1.7, 20.0),
+        ("double_support_min = 0.05\n", 1.7, 20.0),
+        ("double_support_min = 0.05\n[robot]\ncmp_strategy = true\n", 1.4, -20.0),
     ],
     ids=["defaults", "double_support_min", "both_options"],
 )
-def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, force_y):
+def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, start, force_y):
     """The cases that come nearest on the robot (measured over both controllers, four
-    directions, 40 % and 70 % of the second step), end-of-step late in the step: at the
-    defaults towards the stance side (at most 4.4 mm over the 16); with
+    directions, 40 % and 70 % of the second step), all end-of-step: at the defaults
+    towards the stance side at 70 % (at most 4.4 mm over the 16); with
     ``double_support_min = 0.05`` the same push (4.4 mm; 97-99 mm when the short double
     support was given to every decided step, not only where it costs less); with the
-    CMP strategy as well, towards the swing side (11.2 mm)."""
+    CMP strategy as well, towards the swing side at 40 % (11.2 mm)."""
     text = WALK.format(enabled="true").replace('kind = "tracking"', 'kind = "end_of_step"')
     sc = parse_scenario(tomllib.loads(text + options))
-    sc = dataclasses.replace(sc, pushes=(PushSpec(1.7, 0.1, (0.0, force_y)),))
+    sc = dataclasses.replace(sc, pushes=(PushSpec(start, 0.1, (0.0, force_y)),))
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
     result = evaluate(summarize(log), log)
     assert not log.fell
