@@ -16,7 +16,8 @@ Per tick, in single support of a step k that has a next footprint (k + 1 < n), e
    end of step k+1. With ``double_support_min`` shorter than the plan's double support
    after the touch-down, it decides twice, the offsets judged at the end of either
    ramp against the nominal plan with that ramp, and keeps the cheaper decision (its
-   cost J in one unit): a push the plan's ramp can absorb keeps it; a step once given
+   cost J in one unit; a two-step answer before a one-step fallback, whose J lacks the
+   second step's terms): a push the plan's ramp can absorb keeps it; a step once given
    the short ramp keeps it (the plan's may give way to it as a push goes on, never the
    other way).
 3. If the decision moves the footprint more than 1 mm or the touch-down by a tick, the
@@ -204,13 +205,16 @@ class SteppingStage:
                 decision = self.adapter.solve(problem)
             except ValueError:
                 continue
-            if best is None or decision.cost < best[1].cost:
-                best = (problem, decision)
+            # A two-step answer before a one-step fallback (whose cost lacks the
+            # second step's terms), then the cheaper.
+            key = (second is not None and decision.footprint_next is None, decision.cost)
+            if best is None or key < best[0]:
+                best = (key, problem, decision)
         self.solves += 1
         if best is None:
             self.failures += 1
             return None
-        problem, decision = best
+        _, problem, decision = best
         finite = np.all(np.isfinite(decision.footprint)) and math.isfinite(decision.time_left)
         if decision.footprint_next is not None:
             finite = finite and np.all(np.isfinite(decision.footprint_next))
