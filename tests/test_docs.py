@@ -61,3 +61,31 @@ def test_no_notes_outside_the_project_are_cited():
                     if pattern.search(line) and f != Path(__file__).resolve():
                         hits.append(f"{f.relative_to(ROOT)}:{i}: {line.strip()}")
     assert not hits, hits
+
+
+#: A Markdown link to a file of the project: ``[text](target)`` (not a web address).
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def test_markdown_links_reach_a_file_and_its_heading():
+    """Every relative link in the README and docs/ names a file that exists and, where it
+    has an ``#anchor``, a heading of that file (links are relative to the linking file)."""
+    pages = [ROOT / "README.md", ROOT / "scenarios" / "README.md", ROOT / "mjcf" / "README.md"]
+    pages += sorted((ROOT / "docs").glob("*.md"))
+    broken, checked = [], 0
+    for page in pages:
+        if not page.exists():
+            continue
+        for target in LINK.findall(page.read_text(encoding="utf-8")):
+            if "://" in target or target.startswith("mailto:"):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            checked += 1
+            if not dest.exists():
+                broken.append(f"{page.relative_to(ROOT)}: {target} (no such file)")
+            elif anchor and dest.suffix == ".md":
+                if anchor not in anchors(dest.read_text(encoding="utf-8")):
+                    broken.append(f"{page.relative_to(ROOT)}: {target} (no such heading)")
+    assert checked >= 10, checked
+    assert not broken, broken
