@@ -18,7 +18,13 @@ import signal
 import sys
 from typing import Any
 
-from biped_dcm.cli_output import EXIT_BAD_INPUT, EXIT_OK, EXIT_RUN_ERROR, one_line
+from biped_dcm.cli_output import (
+    EXIT_BAD_INPUT,
+    EXIT_OK,
+    EXIT_RUN_ERROR,
+    add_set_argument,
+    one_line,
+)
 from biped_dcm.cli_signals import (
     hold_signals,
     ignore_all,
@@ -39,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="print the DCM plan of a scenario")
     p.add_argument("scenario")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    add_set_argument(p)
 
     r = sub.add_parser("run", help="run one scenario closed loop")
     r.add_argument("scenario")
@@ -61,6 +68,7 @@ def _parser() -> argparse.ArgumentParser:
         help="override the scenario's controller: open_loop, end_of_step, tracking",
     )
     r.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    add_set_argument(r)
 
     c = sub.add_parser("check", help="run every scenario found, print a pass/fail table")
     c.add_argument(
@@ -180,7 +188,7 @@ def cmd_plan(args) -> int:
     from biped_dcm.loop import build_plan
     from biped_dcm.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, args.overrides)
     from biped_dcm.cli_run import plan_or_error
 
     plan = plan_or_error(scenario, build_plan)

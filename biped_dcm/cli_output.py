@@ -87,3 +87,16 @@ def _existing_file(folder: Path) -> Path:
 #: Disk space a run needs: the results JSON and, per tick, the recording [bytes].
 JSON_BYTES = 2_000_000
 RRD_BYTES_PER_TICK = {"lip": 400, "mujoco": 1500}
+
+
+def add_set_argument(parser) -> None:
+    """``--set TABLE.KEY=VALUE``, repeatable: scenario keys set over the file."""
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="TABLE.KEY=VALUE",
+        help="set a scenario key over the file, VALUE in TOML (e.g. --set "
+        "stepping.enabled=true); repeat for more keys",
+    )

@@ -119,7 +119,7 @@ def cmd_run(args) -> int:
             + ", ".join(CONTROLLER_KINDS)
         )
 
-    scenario = load_scenario(args.scenario)  # validate before creating any file
+    scenario = load_scenario(args.scenario, args.overrides)  # validate before any file
     if args.controller is not None:
         scenario = scenario.with_controller(args.controller)
     stem = scenario.name + (f"-{args.controller}" if args.controller else "")

@@ -196,6 +196,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
     return {
         "scenario": sc.name,
         "path": sc.path,
+        "overrides": list(sc.overrides),
         "backend": log.backend,
         "controller": log.controller_params,
         "omega": plan.omega,

@@ -13,11 +13,12 @@ from __future__ import annotations
 import os
 import re
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from biped_dcm.controllers import CONTROLLER_KINDS
-from biped_dcm.errors import ScenarioError
+from biped_dcm.errors import ScenarioError, UsageError
 from biped_dcm.scenario_reader import MAX_TEXT, _Reader, show
 from biped_dcm.scenario_spec import (
     BACKENDS,
@@ -90,6 +91,7 @@ __all__ = [
     "RobotSpec",
     "Scenario",
     "SimSpec",
+    "apply_overrides",
     "find_scenarios",
     "load_scenario",
     "parse_scenario",
@@ -103,12 +105,48 @@ def safe_name(text: str) -> str:
     return name or "scenario"
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file.
+def apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """``doc`` (a parsed scenario file, changed in place and returned) with each
+    ``TABLE.KEY=VALUE`` of ``overrides`` set, VALUE a TOML value (``0.05``, ``true``,
+    ``"tracking"``, ``[40.0, 0.0]``); tables missing from the file are created. The
+    values are validated afterwards with the rest, by :func:`parse_scenario`.
+
+    Raises:
+        UsageError: a setting that is not ``TABLE.KEY=VALUE``, a VALUE that is not TOML,
+            or a path through a key that is not a table (e.g. into ``[[push]]``).
+    """
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        path = key.split(".")
+        if not sep or not all(part.strip() for part in path):
+            raise UsageError(f"--set {item!r}: expected TABLE.KEY=VALUE")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise UsageError(
+                f"--set {key}: {text!r} is not a TOML value (numbers as 0.05, booleans "
+                'as true, text in quotes as "tracking", arrays as [40.0, 0.0])'
+            ) from None
+        table = doc
+        for depth, name in enumerate(path[:-1]):
+            table = table.setdefault(name, {})
+            if not isinstance(table, dict):
+                where = ".".join(path[: depth + 1])
+                raise UsageError(f"--set {key}: {where!r} is not a table")
+        table[path[-1]] = value
+    return doc
+
+
+def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """Read and validate a scenario file, with ``overrides`` (``TABLE.KEY=VALUE``, see
+    :func:`apply_overrides`) set over it.
 
     Raises:
         ScenarioError: unreadable file, TOML syntax error, unknown key, wrong type or
-            value; the message names the file, the key path and what is allowed.
+            value; the message names the file, the key path and what is allowed (and
+            says so where the key was set by ``--set``).
+        UsageError: a malformed override.
     """
     path = Path(path)
     where = str(path)
@@ -142,10 +180,21 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(
             where, "(toml)", f"TOML value not readable: {show(str(exc), 120)}"
         ) from None
+    overrides = tuple(overrides)
+    if overrides:
+        apply_overrides(doc, overrides)
     try:
-        return parse_scenario(doc, where, text)
+        scenario = parse_scenario(doc, where, text)
     except RecursionError:
         raise ScenarioError(where, "(toml)", "arrays or tables nested too deeply") from None
+    except ScenarioError as exc:
+        given = [o.partition("=")[0].strip() for o in overrides]
+        if any(exc.key == k or exc.key.startswith(k + ".") for k in given):
+            raise ScenarioError(exc.path, f"{exc.key} (from --set)", exc.problem) from None
+        raise
+    if overrides:
+        scenario = Scenario(**{**scenario.__dict__, "overrides": overrides})
+    return scenario
 
 
 def parse_scenario(doc: dict[str, Any], path: str = "<scenario>", source: str = "") -> Scenario:

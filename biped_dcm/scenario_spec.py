@@ -186,6 +186,8 @@ class Scenario:
     recovery: RecoverySpec = field(default_factory=RecoverySpec)
     sensing: SensingSpec = field(default_factory=SensingSpec)
     stepping: SteppingSpec = field(default_factory=SteppingSpec)
+    #: ``TABLE.KEY=VALUE`` settings applied over the file (``--set``), in order.
+    overrides: tuple[str, ...] = ()
 
     def with_controller(self, kind: str) -> Scenario:
         """The same scenario under another controller kind (``--controller``)."""

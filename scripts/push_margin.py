@@ -90,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
     from biped_dcm.errors import BipedDCMError
+    from biped_dcm.scenario import load_scenario
     from biped_dcm.sweep import Case, SweepSettings, bisect_case
     from biped_dcm.sweep.engines import ProcessEngine
 
@@ -100,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         resolution=args.tolerance,
     )
     try:
-        base = _base_scenario(args.set)
+        base = load_scenario(BASE, args.set)
     except BipedDCMError as exc:
         print(f"push_margin.py: {exc}", file=sys.stderr)
         return 2
@@ -181,39 +182,6 @@ def main(argv: list[str] | None = None) -> int:
                         )
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return 0
-
-
-def _base_scenario(settings: list[str]):
-    """The base scenario with each ``TABLE.KEY=VALUE`` of ``--set`` applied.
-
-    Raises:
-        BipedDCMError: a malformed setting, or a value the scenario rejects (the message
-            names the key and the value).
-    """
-    import tomllib
-
-    from biped_dcm.errors import UsageError
-    from biped_dcm.scenario import parse_scenario
-
-    with BASE.open("rb") as f:
-        doc = tomllib.load(f)
-    for item in settings:
-        key, sep, text = item.partition("=")
-        path = key.strip().split(".")
-        if not sep or not all(path):
-            raise UsageError(f"--set {item!r}: expected TABLE.KEY=VALUE")
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            raise UsageError(f"--set {key}: {text!r} is not a TOML value") from None
-        table = doc
-        for name in path[:-1]:
-            table = table.setdefault(name, {})
-            if not isinstance(table, dict):
-                raise UsageError(f"--set {key}: {name!r} is not a table")
-        table[path[-1]] = value
-    where = f"{BASE} with --set " + " ".join(settings) if settings else str(BASE)
-    return parse_scenario(doc, where)
 
 
 if __name__ == "__main__":

@@ -219,3 +219,50 @@ def test_first_robot_run_says_it_compiles_the_kernels(tmp_path, capsys, monkeypa
     monkeypatch.setattr(jit, "kernels_cached", lambda: False)
     main(args)
     assert "compiling the robot loop's numba kernels" in capsys.readouterr().err
+
+
+def test_set_changes_scenario_keys_and_the_results_say_so(tmp_path, capsys):
+    """``--set TABLE.KEY=VALUE`` (repeatable) sets keys over the file, a missing table
+    included; the run is the one the changed file would give (the same results as a
+    file with those keys written in it), and the results JSON lists the settings."""
+    path = _write(tmp_path, GOOD)
+    out_set, out_file = tmp_path / "set.json", tmp_path / "file.json"
+    settings = ["--set", 'controller.kind="end_of_step"', "--set", "stepping.enabled=true"]
+    assert main(["run", str(path), "--no-rrd", "--json", str(out_set), "--quiet", *settings]) == 0
+    edited = (
+        GOOD.replace('kind = "tracking"', 'kind = "end_of_step"') + "[stepping]\nenabled = true\n"
+    )
+    path2 = _write(tmp_path, edited, "edited.toml")
+    assert main(["run", str(path2), "--no-rrd", "--json", str(out_file), "--quiet"]) == 0
+    with_set, with_file = json.loads(out_set.read_text()), json.loads(out_file.read_text())
+    assert with_set["overrides"] == ['controller.kind="end_of_step"', "stepping.enabled=true"]
+    assert with_file["overrides"] == []
+    assert with_set["controller"]["kind"] == "end_of_step" and with_set["stepping"]["enabled"]
+    assert with_set["steps"] == with_file["steps"]
+    assert with_set["metrics"]["dcm_error_max"] == with_file["metrics"]["dcm_error_max"]
+    assert main(["plan", str(path), "--json", "--set", "plan.step_time=0.8"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert [s["t_start"] for s in plan["steps"]] == pytest.approx([0.0, 0.8, 1.6])
+
+
+@pytest.mark.parametrize(
+    ("setting", "words"),
+    [
+        ("stepping.width_max=-1", ["stepping.width_max (from --set)", "-1", "s.toml"]),
+        ("stepping.enabled=yes", ["stepping.enabled", "'yes' is not a TOML value"]),
+        ("stepping.bogus=1", ["stepping.bogus (from --set)", "unknown key"]),
+        ("enabled", ["'enabled'", "TABLE.KEY=VALUE"]),
+        ("plan.step_time.x=1", ["'plan.step_time' is not a table"]),
+        ("push.start=1", ["'push' is not a table"]),
+    ],
+)
+def test_a_bad_set_exits_2_naming_the_key_and_the_value(tmp_path, capsys, setting, words):
+    """A malformed ``--set``, or a value the scenario rejects, exits 2 before any file is
+    written, naming the key and the value."""
+    path = _write(tmp_path, GOOD + "\n[[push]]\nstart = 1.2\nduration = 0.1\nforce = [10.0, 0.0]\n")
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--set", setting]) == 2
+    err = capsys.readouterr().err
+    for word in words:
+        assert word in err, (setting, err)
+    assert not out.exists()

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from biped_dcm.cli_output import add_set_argument
 from biped_dcm.errors import RunError, UsageError
 from biped_dcm.sweep.bisection import bisect_case
 from biped_dcm.sweep.cases import SweepSettings, make_cases, single_support
@@ -63,6 +64,7 @@ def add_parser(sub) -> None:
         help="run every run to its end (default: stop once its push is decided)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    add_set_argument(s)
 
 
 def _phases(text: str) -> tuple[float, ...]:
@@ -144,7 +146,7 @@ def cmd_sweep(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs: must be at least 1 (got {args.jobs})")
     jobs = args.jobs or os.cpu_count() or 1
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, args.overrides)
     cases = make_cases(scenario, settings)
     plan = build_plan(scenario)
     t0, t1 = single_support(scenario, settings.step)
