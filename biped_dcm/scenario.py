@@ -189,7 +189,10 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
         raise ScenarioError(where, "(toml)", "arrays or tables nested too deeply") from None
     except ScenarioError as exc:
         given = [o.partition("=")[0].strip() for o in overrides]
-        if any(exc.key == k or exc.key.startswith(k + ".") for k in given):
+        if exc.key and any(
+            exc.key == k or exc.key.startswith(k + ".") or k.startswith(exc.key + ".")
+            for k in given
+        ):
             raise ScenarioError(exc.path, f"{exc.key} (from --set)", exc.problem) from None
         raise
     if overrides:

@@ -251,6 +251,7 @@ def test_set_changes_scenario_keys_and_the_results_say_so(tmp_path, capsys):
         ("stepping.width_max=-1", ["stepping.width_max (from --set)", "-1", "s.toml"]),
         ("stepping.enabled=yes", ["stepping.enabled", "'yes' is not a TOML value"]),
         ("stepping.bogus=1", ["stepping.bogus (from --set)", "unknown key"]),
+        ("nosuch.key=1", ["nosuch (from --set)", "unknown key"]),
         ("enabled", ["'enabled'", "TABLE.KEY=VALUE"]),
         ("plan.step_time.x=1", ["'plan.step_time' is not a table"]),
         ("push.start=1", ["'push' is not a table"]),

@@ -99,3 +99,69 @@ def test_mutations_are_seeded():
     a = [fz.mutate(text, rng_a).text for _ in range(5)]
     b = [fz.mutate(text, rng_b).text for _ in range(5)]
     assert a == b and len(set(a)) == 5
+
+
+def test_mangled_set_settings_are_bad_input_never_a_traceback():
+    """Random ``--set`` strings (seeded: keys from the scenario files' tables, some
+    made up, values of every TOML type and none) over a valid point-mass file: each
+    loads or raises the project's bad-input errors, which name the setting (marked
+    ``(from --set)``) or a key tied to it; never anything else."""
+    from biped_dcm.errors import ScenarioError, UsageError
+    from biped_dcm.scenario import load_scenario
+
+    rng = random.Random(SEED)
+    keys = [
+        "plan.step_time",
+        "plan.double_support",
+        "controller.kind",
+        "controller.b",
+        "stepping.enabled",
+        "stepping.width_max",
+        "stepping.double_support_min",
+        "sensing.estimator",
+        "robot.cmp_strategy",
+        "sim.dt",
+        "expect.outcome",
+        "push.start",
+        "nosuch.key",
+        "plan",
+        "plan.step_time.deeper",
+        "",
+        ".",
+        "a..b",
+    ]
+    values = [
+        "1",
+        "-1",
+        "0",
+        "1e309",
+        "nan",
+        "inf",
+        "true",
+        "yes",
+        '"tracking"',
+        "'x'",
+        "[1.0, 2.0]",
+        "[[1.0]]",
+        "{a = 1}",
+        "",
+        "=",
+        "1979-05-27",
+        '"\\u0000"',
+        "[" * 40,
+        "0x10",
+        "1_000",
+    ]
+    path = ROOT / "scenarios" / "lip_stepping_small_push.toml"
+    for _ in range(300):
+        key = rng.choice(keys)
+        setting = rng.choice([f"{key}={rng.choice(values)}", key, f"{key} = {rng.choice(values)}"])
+        try:
+            load_scenario(path, [setting])
+        except UsageError as exc:
+            assert "--set" in str(exc), (setting, exc)
+        except ScenarioError as exc:
+            # The file is valid: the error is the setting's, marked as such, or on a
+            # key whose bounds depend on the one set.
+            named = exc.key.removesuffix(" (from --set)")
+            assert exc.key.endswith("(from --set)") or _related(key, named), (setting, exc)
