@@ -214,5 +214,23 @@ def cmd_plan(args) -> int:
     return EXIT_OK
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then the process ends at once.
+
+    Every command has written, flushed and closed (renamed into place) all it writes
+    before :func:`main` returns: the results JSON, the recording, a sweep's case file;
+    a ``check`` or ``sweep`` has joined its workers. What the interpreter would still
+    do is free its modules and objects one by one, about 0.5 s after a robot run (the
+    whole process 3.27 against 2.71 s, medians of 7): time a user waits for nothing.
+    So flush the standard streams and exit without it."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (e.g. `| head`): nothing to lose
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -144,6 +144,23 @@ def startup(path: str, record: bool, folder: str, phases: bool) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+def whole_run(path: str, record: bool, folder: str) -> tuple[float, float]:
+    """``(process wall, tick loop wall)`` [s] of one ``biped-dcm run`` of ``path`` as a
+    user starts it: a fresh interpreter, the console script's entry, its exit included
+    (timed from here, the tick loop from the results JSON)."""
+    out = Path(folder) / "whole"
+    cmd = [sys.executable, "-m", "biped_dcm.cli", "run", path, "--out", str(out), "--quiet"]
+    cmd += [] if record else ["--no-rrd"]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    from biped_dcm.scenario import load_scenario
+
+    name = load_scenario(path).name
+    result = json.loads((out / f"{name}.json").read_text())
+    return wall, float(result["wall_time"])
+
+
 def bare_mujoco(n_steps: int, dt: float) -> float:
     """Wall time [s] of ``n_steps`` bare ``mj_step`` calls of the scene, standing."""
     import mujoco
@@ -229,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
             bare_walls.append(bare_mujoco(ticks, dt))
         cold = [startup(args.scenario, record, folder, phases=False) for _ in range(3)]
         broken = [startup(args.scenario, record, folder, phases=True) for _ in range(3)]
+        whole = [whole_run(args.scenario, record, folder) for _ in range(3)]
 
     sim_time = ticks * dt
     loop_wall = statistics.median(loop_walls)
@@ -264,6 +282,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {label:38s}{statistics.median(b[k][0] for b in broken):9.2f}{cpu}")
     total = statistics.median(sum(b[k][0] for k in STARTUP_PHASES) for b in broken)
     print(f"  {'sum of the phases':38s}{total:9.2f}")
+    w = statistics.median(p for p, _ in whole)
+    out_w = statistics.median(p - t for p, t in whole)
+    print(
+        f"  a whole `biped-dcm run` process: {w:.2f} s, of which {out_w:.2f} s outside its tick "
+        "loop (the interpreter's start and exit included)"
+    )
     print()
     med = {k: statistics.median(v) for k, v in stages.items()}
     total = sum(med.values())

@@ -442,3 +442,32 @@ def test_recorded_encoders_are_the_sensor_models_rounded_readings(short_walk):
     np.testing.assert_allclose(enc / quantum, np.round(enc / quantum), atol=1e-6)
     diff = np.abs(enc - true)
     assert diff.max() < 0.02 and diff.mean() > 1e-5, (diff.max(), diff.mean())
+
+
+def test_the_console_script_ends_at_once_with_everything_written(tmp_path):
+    """``biped-dcm`` (:func:`biped_dcm.cli.entry`) ends the process without the
+    interpreter's teardown: the recording and the results JSON it leaves are the same
+    as those of :func:`~biped_dcm.cli.main` in a process that shuts down the usual way
+    (every entity with as many rows, the same simulated results)."""
+    scenario = str(ROOT / "scenarios" / "lip_stepping_small_push.toml")
+    runs = {}
+    for how, code in [
+        ("entry", "import sys; sys.argv = ['biped-dcm', *sys.argv[1:]]\n"
+                  "from biped_dcm.cli import entry; entry()"),
+        ("main", "import sys\nfrom biped_dcm.cli import main; sys.exit(main(sys.argv[1:]))"),
+    ]:  # fmt: skip
+        out = tmp_path / how
+        proc = subprocess.run(
+            [sys.executable, "-c", code, "run", scenario, "--out", str(out), "--quiet"],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        result = json.loads((out / "lip_stepping_small_push.json").read_text())
+        rows = read_rrd(out / "lip_stepping_small_push.rrd")
+        runs[how] = (result, {path: len(r) for path, r in rows.items()})
+    (fast, fast_rows), (slow, slow_rows) = runs["entry"], runs["main"]
+    assert fast_rows == slow_rows and len(fast_rows) > 10
+    assert (
+        fast["steps"] == slow["steps"]
+        and fast["metrics"]["dcm_error_max"] == slow["metrics"]["dcm_error_max"]
+    )
