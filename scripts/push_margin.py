@@ -25,11 +25,13 @@ other moments (1.4 and 1.7 s are 40 % and 70 % of the second step).
         [--controllers end_of_step tracking] [--directions forward ...]
         [--backends mujoco lip] [--estimators kinematic_inertial ground_truth]
         [--stepping off|on|both] [--starts 1.55 ...]
-        [--set TABLE.KEY=VALUE ...]
+        [--set TABLE.KEY=VALUE ...] [--check-above N]
 
 ``--set`` changes a scenario key for every run (a TOML value, e.g. ``--set
 stepping.double_support_min=0.05 robot.cmp_strategy=true``), validated as a scenario
-file's would be.
+file's would be. ``--check-above N`` runs, after the bisection, the N grid impulses
+above each first failure and lists those survived: the bisection takes the margin for
+an edge, and one run per grid step need not be monotone.
 
 Every figure printed comes from a simulation run; nothing is extrapolated.
 """
@@ -83,15 +85,26 @@ def main(argv: list[str] | None = None) -> int:
         help="the robot's [robot] joint_level (the point mass has none)",
     )
     ap.add_argument(
+        "--check-above", type=int, default=0, metavar="N",
+        help="after the bisection, also run the N grid impulses above each first failure "
+        "and list those survived (a margin that is not a clean edge)",
+    )  # fmt: skip
+    ap.add_argument(
         "--set", nargs="+", default=[], metavar="TABLE.KEY=VALUE",
         help="a scenario key for every run, its value in TOML (e.g. robot.cmp_strategy=true)",
     )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.check_above < 0:
+        print(
+            f"push_margin.py: --check-above: must be >= 0 (got {args.check_above})", file=sys.stderr
+        )
+        return 2
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.stepping]
 
     from biped_dcm.errors import BipedDCMError
     from biped_dcm.scenario import load_scenario
     from biped_dcm.sweep import Case, SweepSettings, bisect_case
+    from biped_dcm.sweep.bisection import survives
     from biped_dcm.sweep.engines import ProcessEngine
 
     settings = SweepSettings(
@@ -135,8 +148,24 @@ def main(argv: list[str] | None = None) -> int:
                     calls.append((sc, settings, Case(DIRECTIONS[d], phase, start, DURATION)))
     t0 = time.perf_counter()
     stack = "mujoco" if "mujoco" in args.backends else "lip"
+    above: dict[tuple, list[float]] = {}
     with ProcessEngine(min(args.jobs, len(calls)), stack) as engine:
         results = {keys[i]: row for i, row in engine.map_unordered(bisect_case, calls)}
+        if args.check_above:
+            # The bisection takes the margin for an edge; past the first failure, a
+            # push may survive again (one run per grid step, not monotone).
+            tries, owners = [], []
+            for key, (sc, _, case) in zip(keys, calls, strict=True):
+                fail = results[key]["impulse_fail"]
+                for i in range(1, args.check_above + 1):
+                    impulse = round(fail + i * settings.resolution, 9) if fail is not None else None
+                    if impulse is not None and impulse <= args.max_impulse + 1e-9:
+                        tries.append((sc, case, impulse, settings.early_stop))
+                        owners.append(key)
+            for i, out in engine.map_unordered(survives, tries):
+                above.setdefault(owners[i], [])
+                if out.survived:
+                    above[owners[i]].append(out.impulse)
     names = [
         b + ("" if e in (None, ESTIMATORS[0]) else f"/{e}") + (" stepping" if m else "")
         for b, e, m in columns
@@ -165,6 +194,17 @@ def main(argv: list[str] | None = None) -> int:
                     f"{k:<12} {d:<9} " + " ".join(cells) + f" {start:>6.2f}  " + "; ".join(whys),
                     flush=True,
                 )
+    if args.check_above:
+        print(
+            f"\nabove each first failure, {args.check_above} grid step(s) more "
+            "(one run each): the pushes survived"
+        )
+        for key in keys:
+            if key in above:
+                k, d, start, b, e, m = key
+                name = names[columns.index((b, e, m))]
+                got = " ".join(f"{v:.2f}" for v in sorted(above[key])) or "none"
+                print(f"{name:<30} {k:<12} {d:<9} {start:>5.2f}: {got}")
     robot = [(c, n) for c, n in zip(columns, names, strict=True) if c[0] == "mujoco"]
     if robot:
         print(
