@@ -181,8 +181,7 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
             where, "(toml)", f"TOML value not readable: {show(str(exc), 120)}"
         ) from None
     overrides = tuple(overrides)
-    if overrides:
-        apply_overrides(doc, overrides)
+    apply_overrides(doc, overrides)
     try:
         scenario = parse_scenario(doc, where, text)
     except RecursionError:

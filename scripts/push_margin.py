@@ -157,9 +157,11 @@ def main(argv: list[str] | None = None) -> int:
             tries, owners = [], []
             for key, (sc, _, case) in zip(keys, calls, strict=True):
                 fail = results[key]["impulse_fail"]
+                if fail is None:  # survived every push tried: no edge to look past
+                    continue
                 for i in range(1, args.check_above + 1):
-                    impulse = round(fail + i * settings.resolution, 9) if fail is not None else None
-                    if impulse is not None and impulse <= args.max_impulse + 1e-9:
+                    impulse = round(fail + i * settings.resolution, 9)
+                    if impulse <= args.max_impulse + 1e-9:
                         tries.append((sc, case, impulse, settings.early_stop))
                         owners.append(key)
             for i, out in engine.map_unordered(survives, tries):

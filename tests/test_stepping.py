@@ -580,26 +580,19 @@ def test_second_step_map_is_the_plans_recursion():
             np.testing.assert_allclose(xi2, plan.dcm_at_step_start[k + 2], atol=1e-9)
 
 
-def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
-    """The equality-constrained two-step QP in its nine variables (u1, tau, b1, u2,
-    b2), solved from its KKT system: min w_u |u1 - u1_n|^2 + w_t (tau - tau_n)^2 +
-    w_b |b1 - b1_n|^2 + w_u2 |u2 - u2_n|^2 + w_b2 |b2 - b2_n|^2 / A^2 subject to
-    gamma u1 + b1 - E tau e = gamma c and
-    b2 + gamma u2 - (E B - E + gamma) u1 - E A tau e = E A c + E (1 - A - B) p
-    (the offsets at the end of the double supports after the touch-downs; E = gamma = 1
-    without them: u1 + b1 - tau e = c, b2 + u2 - B u1 - A tau e = A c + (1 - A - B) p)."""
+def _two_step_cost_terms(adapter: StepAdapter, p: StepProblem) -> tuple[np.ndarray, np.ndarray]:
+    """The two-step cost's diagonal weights and nominal values over the nine variables
+    (u1, tau, b1, u2, b2): J = sum(weights * (x - nominal)^2)."""
     s, q = adapter.spec, p.second
-    A, B = adapter.second_step_map(q)
-    E, gamma = adapter.offset_map(p.double_support)
-    e = p.dcm - p.cop
-    H = np.diag(
+    A = adapter.second_step_map(q)[0]
+    weights = np.array(
         [s.weight_step] * 2
         + [s.weight_time]
         + [s.weight_offset] * 2
         + [s.weight_step_next] * 2
         + [s.weight_offset_next / A**2] * 2
     )
-    g = H @ np.concatenate(
+    nominal = np.concatenate(
         [
             p.footprint_nominal,
             [math.exp(OMEGA * p.time_nominal)],
@@ -608,6 +601,24 @@ def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
             q.offset_nominal,
         ]
     )
+    return weights, nominal
+
+
+def _two_step_closed_form(adapter: StepAdapter, p: StepProblem) -> np.ndarray:
+    """The equality-constrained two-step QP in its nine variables (u1, tau, b1, u2,
+    b2), solved from its KKT system: min w_u |u1 - u1_n|^2 + w_t (tau - tau_n)^2 +
+    w_b |b1 - b1_n|^2 + w_u2 |u2 - u2_n|^2 + w_b2 |b2 - b2_n|^2 / A^2 subject to
+    gamma u1 + b1 - E tau e = gamma c and
+    b2 + gamma u2 - (E B - E + gamma) u1 - E A tau e = E A c + E (1 - A - B) p
+    (the offsets at the end of the double supports after the touch-downs; E = gamma = 1
+    without them: u1 + b1 - tau e = c, b2 + u2 - B u1 - A tau e = A c + (1 - A - B) p)."""
+    q = p.second
+    A, B = adapter.second_step_map(q)
+    E, gamma = adapter.offset_map(p.double_support)
+    e = p.dcm - p.cop
+    weights, nominal = _two_step_cost_terms(adapter, p)
+    H = np.diag(weights)
+    g = H @ nominal
     Aeq = np.zeros((4, 9))
     Aeq[0:2, 0:2] = gamma * np.eye(2)
     Aeq[0:2, 2] = -E * e
@@ -664,24 +675,7 @@ def test_two_step_qp_equals_its_closed_form_where_no_constraint_is_active(double
         np.testing.assert_allclose(d.footprint + d.offset, xi1, atol=1e-12)
         np.testing.assert_allclose(E * (xi1 - p.cop) + gamma * (p.cop - u1), x[3:5], atol=1e-8)
         np.testing.assert_allclose(E * (xi2 - u1) + gamma * (u1 - u2), x[7:9], atol=1e-7)
-        s, q = adapter.spec, p.second
-        A = adapter.second_step_map(q)[0]
-        nominal = np.concatenate(
-            [
-                p.footprint_nominal,
-                [math.exp(OMEGA * p.time_nominal)],
-                p.offset_nominal,
-                q.footprint_nominal,
-                q.offset_nominal,
-            ]
-        )
-        weights = np.array(
-            [s.weight_step] * 2
-            + [s.weight_time]
-            + [s.weight_offset] * 2
-            + [s.weight_step_next] * 2
-            + [s.weight_offset_next / A**2] * 2
-        )
+        weights, nominal = _two_step_cost_terms(adapter, p)
         np.testing.assert_allclose(d.cost, np.sum(weights * (x - nominal) ** 2), rtol=1e-6)
         checked += 1
     assert checked >= 50

@@ -28,6 +28,7 @@ Per tick, in single support of a step k that has a next footprint (k + 1 < n), e
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -181,25 +182,33 @@ class SteppingStage:
         if abs(d[0]) <= self.ankle[0] and abs(d[1]) <= self.ankle[1]:
             return None
         u_nom, t_td_nom, liftoff = self._nominal
+        ds0, b0, second0 = self._candidates[0]
+        common = StepProblem(
+            stance=stance,
+            side=lateral_side(self.nominal.footsteps, k),
+            dcm=dcm,
+            cop=stance + np.clip(d, -self.ankle, self.ankle),
+            swing=self.swing.sample(t).position[:2],
+            footprint_nominal=u_nom,
+            offset_nominal=b0,
+            time_nominal=t_td_nom - t,
+            time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
+            time_max=t_td_nom - t,
+            heading=heading(self.nominal.footsteps, k),
+            second=second0,
+            double_support=ds0,
+            com=None if com is None else np.asarray(com, dtype=float)[:2],
+            swing_elapsed=t - liftoff,
+            horizontal_fraction=SWING_HORIZONTAL_FRACTION,
+        )
         best = None
-        for ds, b_nom, second in self._candidates:
-            problem = StepProblem(
-                stance=stance,
-                side=lateral_side(self.nominal.footsteps, k),
-                dcm=dcm,
-                cop=stance + np.clip(d, -self.ankle, self.ankle),
-                swing=self.swing.sample(t).position[:2],
-                footprint_nominal=u_nom,
-                offset_nominal=b_nom,
-                time_nominal=t_td_nom - t,
-                time_min=max(liftoff + spec.swing_time_min - t, spec.freeze),
-                time_max=t_td_nom - t,
-                heading=heading(self.nominal.footsteps, k),
-                second=second,
-                double_support=ds,
-                com=None if com is None else np.asarray(com, dtype=float)[:2],
-                swing_elapsed=t - liftoff,
-                horizontal_fraction=SWING_HORIZONTAL_FRACTION,
+        for i, (ds, b_nom, second) in enumerate(self._candidates):
+            problem = (
+                common
+                if i == 0
+                else dataclasses.replace(
+                    common, offset_nominal=b_nom, second=second, double_support=ds
+                )
             )
             try:
                 decision = self.adapter.solve(problem)
