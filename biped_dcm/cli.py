@@ -6,7 +6,8 @@ path that cannot be written, found before anything runs), 3 a failure after the 
 was validated (an output that could not be written, a set-up the solver could not do,
 an internal error; ``check``: a scenario that crashed), 128 + the signal number when
 interrupted (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; the recording and the results up to
-that point are still written). The CLI parses, calls and prints; no physics here.
+that point are still written), 141 (128 + SIGPIPE), quietly, when whatever reads the
+standard output went away (``| head``). The CLI parses, calls and prints; no physics here.
 """
 
 from __future__ import annotations
@@ -139,6 +140,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 128 + signum
     except Exception as exc:  # noqa: BLE001 - a bug: one line, not a traceback, unless asked
+        if isinstance(exc, BrokenPipeError) and _stdout_closed():
+            # Not a bug: the reader of the standard output stopped (`| head`). Quiet,
+            # with what a stopped pipeline's writer reports; files written are kept.
+            _discard_stdout()
+            return 128 + signal.SIGPIPE
         if os.environ.get("BIPED_DCM_DEBUG"):
             raise
         print(
@@ -155,6 +161,28 @@ def main(argv: list[str] | None = None) -> int:
             ignore_all()
         else:
             restore_handlers()
+
+
+def _stdout_closed() -> bool:
+    """Whether the standard output is a pipe whose reader has gone (``| head`` done):
+    writing to it can only fail. Python ignores SIGPIPE, so such a write raises
+    BrokenPipeError where a C program would be stopped by the signal."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poll.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll(), no file descriptor
+        return False
+
+
+def _discard_stdout() -> None:
+    """Point the standard output at the null device: what is still buffered for the
+    reader that went away is dropped instead of failing again at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 # ----------------------------------------------------------------------------- plan

@@ -116,6 +116,41 @@ def test_no_traceback_from_console_script(tmp_path):
     assert "Traceback" not in proc.stderr and "plan.step_time" in proc.stderr
 
 
+def _closed_pipe_run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    """The console script with its standard output a pipe nobody reads any more (the
+    read end closed before it starts: every write fails, as after ``| head`` is done)."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        return subprocess.run(
+            [sys.executable, "-m", "biped_dcm.cli", *args],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=cwd,
+        )
+    finally:
+        os.close(write_end)
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []])
+def test_plan_into_a_closed_pipe_ends_quietly(tmp_path, json_flag):
+    """``plan ... | head -c 0``: no "internal error", exit 141 (128 + SIGPIPE)."""
+    path = _write(tmp_path, GOOD)
+    proc = _closed_pipe_run(["plan", str(path), *json_flag], tmp_path)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == ""
+
+
+def test_run_into_a_closed_pipe_keeps_its_results(tmp_path):
+    """A run whose summary cannot be printed still leaves its results and recording."""
+    path = _write(tmp_path, GOOD)
+    proc = _closed_pipe_run(["run", str(path), "--out", "o", "--no-rrd"], tmp_path)
+    assert proc.returncode == 141, proc.stderr
+    assert "internal error" not in proc.stderr
+    assert json.loads((tmp_path / "o" / "t.json").read_text())["passed"] is True
+
+
 def test_plan_json_contract(capsys):
     """``plan --json`` has the documented fields and the recursion's end condition."""
     assert main(["plan", str(SCENARIOS / "paper_fig5_open_loop.toml"), "--json"]) == 0
