@@ -85,6 +85,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--out", metavar="DIR", help="also write each scenario's results JSON and recording here"
     )
+    add_set_argument(
+        c,
+        help="set a scenario key over every file, VALUE in TOML (e.g. --set "
+        "stepping.enabled=true); [robot] and [sensing] keys only on the robot's scenarios; "
+        "repeat for more keys",
+    )
     from biped_dcm.sweep.command import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)

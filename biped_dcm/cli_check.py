@@ -15,15 +15,17 @@ from biped_dcm import cli_output, cli_run, cli_signals
 from biped_dcm.errors import BipedDCMError, RunError, ScenarioError, UsageError
 
 
-def _check_worker(path: str, out: str | None) -> dict[str, Any]:
-    """Run one scenario in a worker process; bad input becomes an ``error`` row
-    (``invalid``), any other failure one too (``crashed``), so the rest still run."""
-    from biped_dcm.scenario import safe_name
+def _check_worker(path: str, out: str | None, overrides: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Run one scenario in a worker process, with the ``--set`` settings that apply to it;
+    bad input becomes an ``error`` row (``invalid``), any other failure one too
+    (``crashed``), so the rest still run."""
+    from biped_dcm.scenario import load_scenario, safe_name
 
     stem = safe_name(Path(path).stem)
     rrd = str(Path(out) / f"{stem}.rrd") if out else None
     try:
-        result, _ = cli_run.run_one(path, rrd=rrd)
+        scenario = load_scenario(path, overrides, where_applicable=True)
+        result, _ = cli_run.run_one(path, rrd=rrd, scenario=scenario)
         if out:
             cli_output.write_json(result, str(Path(out) / f"{stem}.json"))
     except ScenarioError as exc:
@@ -81,22 +83,24 @@ def cmd_check(args) -> int:
     jobs = min(jobs, len(paths))
     results: dict[str, dict[str, Any]] = {}
     tty = sys.stderr.isatty()
-    # Loaded here only to plan the run (the workers load their own; a bad file becomes
-    # its worker's error row).
-    scenarios = {p: _load_or_none(p) for p in paths}
+    overrides = tuple(args.overrides)
+    # Loaded here to plan the run and to find bad settings before anything runs (the
+    # workers load their own; a bad file becomes its worker's error row).
+    scenarios = {p: _load_or_none(p, overrides) for p in paths}
+    _check_settings_used(overrides, scenarios)
     robot = any(sc is not None and sc.backend == "mujoco" for sc in scenarios.values())
     if robot:
         cli_run.note_first_compile("mujoco")
     if jobs == 1:
         for i, path in enumerate(paths):
-            results[path] = _check_worker(path, args.out)
+            results[path] = _check_worker(path, args.out, overrides)
             _check_progress(i + 1, len(paths), results[path], tty)
     else:
         _preload(robot)
         with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_signals) as pool:
             # Longest first (robot before point mass) so no worker idles at the end.
             futures = {
-                pool.submit(_check_worker, p, args.out): p
+                pool.submit(_check_worker, p, args.out, overrides): p
                 for p in sorted(paths, key=lambda p: _expected_cost(scenarios[p]), reverse=True)
             }
             try:
@@ -123,6 +127,8 @@ def cmd_check(args) -> int:
     if tty:
         print("\r" + " " * 70 + "\r", end="", file=sys.stderr)
     _print_table(ordered)
+    if overrides:
+        _print_settings(overrides, ordered)
     if args.junit:
         try:
             write_text_atomic(args.junit, junit_xml(ordered) + "\n")
@@ -154,14 +160,48 @@ def _preload(robot: bool) -> None:
         load_kernels()
 
 
-def _load_or_none(path: str):
-    """The scenario in ``path``, or ``None`` if the file is invalid."""
+def _load_or_none(path: str, overrides: tuple[str, ...] = ()):
+    """The scenario in ``path`` with the settings that apply to it, or ``None`` if the
+    file is invalid.
+
+    Raises:
+        ScenarioError: a setting is what makes it invalid (bad input for the whole
+            check, found before anything runs).
+        UsageError: a malformed setting.
+    """
     from biped_dcm.scenario import load_scenario
 
     try:
-        return load_scenario(path)
+        return load_scenario(path, overrides, where_applicable=True)
+    except ScenarioError as exc:
+        if exc.key and exc.key.endswith("(from --set)"):
+            raise
+        return None
+    except UsageError:
+        raise
     except BipedDCMError:
         return None
+
+
+def _check_settings_used(overrides: tuple[str, ...], scenarios: dict[str, Any]) -> None:
+    """Raise UsageError for a setting that applies to none of the valid scenarios found
+    (a robot table's setting among point-mass scenarios only)."""
+    valid = [sc for sc in scenarios.values() if sc is not None]
+    for setting in overrides:
+        if valid and not any(setting in sc.overrides for sc in valid):
+            table = setting.partition("=")[0].strip().split(".")[0]
+            raise UsageError(
+                f"--set {setting}: applies to none of the {len(valid)} scenarios found "
+                f'(a [{table}] table exists only with backend = "mujoco")'
+            )
+
+
+def _print_settings(overrides: tuple[str, ...], results: list[dict[str, Any]]) -> None:
+    """Which scenarios each ``--set`` setting was applied to."""
+    ran = [r for r in results if "sim_time" in r]  # not the files found invalid
+    for setting in overrides:
+        n = sum(1 for r in ran if setting in (r.get("overrides") or ()))
+        print(f"--set {setting}: applied to {n} of {len(ran)} scenarios run")
 
 
 def _expected_cost(sc) -> float:

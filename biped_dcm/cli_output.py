@@ -89,7 +89,7 @@ JSON_BYTES = 2_000_000
 RRD_BYTES_PER_TICK = {"lip": 400, "mujoco": 1500}
 
 
-def add_set_argument(parser) -> None:
+def add_set_argument(parser, help: str | None = None) -> None:
     """``--set TABLE.KEY=VALUE``, repeatable: scenario keys set over the file."""
     parser.add_argument(
         "--set",
@@ -97,6 +97,7 @@ def add_set_argument(parser) -> None:
         action="append",
         default=[],
         metavar="TABLE.KEY=VALUE",
-        help="set a scenario key over the file, VALUE in TOML (e.g. --set "
+        help=help
+        or "set a scenario key over the file, VALUE in TOML (e.g. --set "
         "stepping.enabled=true); repeat for more keys",
     )

@@ -87,6 +87,7 @@ __all__ = [
     "ModelSpec",
     "PlanSpec",
     "PushSpec",
+    "ROBOT_ONLY_TABLES",
     "RecoverySpec",
     "RobotSpec",
     "Scenario",
@@ -97,6 +98,15 @@ __all__ = [
     "parse_scenario",
     "safe_name",
 ]
+
+
+#: The tables only a robot scenario (``backend = "mujoco"``) may have.
+ROBOT_ONLY_TABLES = ("robot", "sensing")
+
+
+def robot_only(setting: str) -> bool:
+    """Whether a ``TABLE.KEY=VALUE`` setting is of a table only the robot has."""
+    return setting.partition("=")[0].strip().split(".")[0] in ROBOT_ONLY_TABLES
 
 
 def safe_name(text: str) -> str:
@@ -138,9 +148,14 @@ def apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> dict[str, 
     return doc
 
 
-def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+def load_scenario(
+    path: str | Path, overrides: Sequence[str] = (), where_applicable: bool = False
+) -> Scenario:
     """Read and validate a scenario file, with ``overrides`` (``TABLE.KEY=VALUE``, see
-    :func:`apply_overrides`) set over it.
+    :func:`apply_overrides`) set over it. ``where_applicable`` (``check --set``, one set
+    of settings over many files): the settings of the robot's own tables
+    (:data:`ROBOT_ONLY_TABLES`) are left out for a point-mass scenario instead of being
+    an error; :attr:`Scenario.overrides` lists those applied.
 
     Raises:
         ScenarioError: unreadable file, TOML syntax error, unknown key, wrong type or
@@ -181,7 +196,17 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
             where, "(toml)", f"TOML value not readable: {show(str(exc), 120)}"
         ) from None
     overrides = tuple(overrides)
-    apply_overrides(doc, overrides)
+    if where_applicable:
+        # Settings of the robot's own tables only where the scenario (with the other
+        # settings, which may set its backend) runs on the robot.
+        common = tuple(o for o in overrides if not robot_only(o))
+        apply_overrides(doc, common)
+        if doc.get("backend") != "mujoco":
+            overrides = common
+        else:
+            apply_overrides(doc, tuple(o for o in overrides if robot_only(o)))
+    else:
+        apply_overrides(doc, overrides)
     try:
         scenario = parse_scenario(doc, where, text)
     except RecursionError:

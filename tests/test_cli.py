@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from biped_dcm.cli import main
+from biped_dcm.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -302,3 +303,70 @@ def test_a_bad_set_exits_2_naming_the_key_and_the_value(tmp_path, capsys, settin
     for word in words:
         assert word in err, (setting, err)
     assert not out.exists()
+
+
+ROBOT = GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
+    "omega = 4.427", "com_height = 0.57"
+)
+
+
+def test_a_setting_of_the_robots_tables_is_left_out_of_point_mass_scenarios(tmp_path):
+    """``where_applicable`` (``check --set``): a [robot] or [sensing] setting is set on a
+    robot scenario, left out of a point-mass one (which may not have those tables), and
+    ``Scenario.overrides`` lists what was applied; a --set of the backend counts."""
+    from biped_dcm.scenario import load_scenario
+
+    settings = ["robot.kp=150.0", "sensing.seed=7", "stepping.enabled=true"]
+    robot = load_scenario(_write(tmp_path, ROBOT, "r.toml"), settings, where_applicable=True)
+    lip = load_scenario(_write(tmp_path, GOOD, "l.toml"), settings, where_applicable=True)
+    assert robot.robot.kp == 150.0 and robot.sensing.seed == 7 and robot.stepping.enabled
+    assert robot.overrides == tuple(settings)
+    assert lip.stepping.enabled and lip.overrides == ("stepping.enabled=true",)
+    lip_h = _write(tmp_path, GOOD.replace("omega = 4.427", "com_height = 0.57"), "h.toml")
+    moved = load_scenario(lip_h, ['backend="mujoco"', "robot.kp=150.0"], where_applicable=True)
+    assert moved.backend == "mujoco" and moved.robot.kp == 150.0
+    with pytest.raises(ScenarioError, match=r"robot \(from --set\)"):
+        load_scenario(tmp_path / "l.toml", ["robot.kp=150.0"])  # run/plan: still an error
+
+
+def test_check_set_applies_to_every_scenario_it_can(tmp_path, capsys):
+    """``check --set``: each scenario runs with the settings, its results JSON lists them,
+    and the table says how many scenarios each was applied to."""
+    folder = tmp_path / "s"
+    folder.mkdir()
+    _write(folder, GOOD, "a.toml")
+    _write(folder, GOOD.replace('name = "t"', 'name = "u"'), "b.toml")
+    out = tmp_path / "o"
+    assert (
+        main(["check", str(folder), "--jobs", "1", "--out", str(out), "--set", "controller.b=1.3"])
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "--set controller.b=1.3: applied to 2 of 2 scenarios run" in text
+    for name in ("a", "b"):
+        r = json.loads((out / f"{name}.json").read_text())
+        assert r["overrides"] == ["controller.b=1.3"] and r["controller"]["b"] == 1.3
+
+
+@pytest.mark.parametrize(
+    ("setting", "words"),
+    [
+        ("robot.kp=150.0", ["--set robot.kp=150.0", "applies to none of the 2 scenarios"]),
+        ("controller.b=-1", ["a.toml", "controller.b (from --set)", "-1"]),
+        ("controller.b", ["'controller.b'", "TABLE.KEY=VALUE"]),
+    ],
+)
+def test_a_bad_check_set_exits_2_before_anything_runs(tmp_path, capsys, setting, words):
+    """A setting no scenario found can take, or one a file rejects, is bad input for the
+    whole check: exit 2, one line naming it, nothing run or written."""
+    folder = tmp_path / "s"
+    folder.mkdir()
+    _write(folder, GOOD, "a.toml")
+    _write(folder, GOOD.replace('name = "t"', 'name = "u"'), "b.toml")
+    out = tmp_path / "o"
+    assert main(["check", str(folder), "--jobs", "1", "--out", str(out), "--set", setting]) == 2
+    captured = capsys.readouterr()
+    for word in words:
+        assert word in captured.err, (setting, captured.err)
+    assert "scenarios passed" not in captured.out
+    assert not any(out.glob("*.json"))
