@@ -809,21 +809,34 @@ def test_cmp_strategy_caps_the_rate_and_none_asks_for_zero(robot, sole_half):
     np.testing.assert_array_equal(wanted, 0.0)
 
 
-@pytest.mark.parametrize("seed", range(2))
-def test_lip_exact_shifts_the_cop_by_the_rate_not_wanted_only(robot, sole_half, seed):
-    """With the CMP strategy's rate wanted, the multibody offset of the next solve is that
-    of the previous solve's dL/dt less the wanted one (dL/dt from Pinocchio)."""
+@pytest.mark.parametrize(
+    ("delivered", "share"), [(0.0, 0.0), (0.4, 0.4), (1.0, 1.0), (2.5, 1.0), (-1.0, 0.0)]
+)
+def test_lip_exact_offsets_all_but_the_wanted_rate_the_body_delivers(
+    robot, sole_half, delivered, share
+):
+    """With the CMP strategy's rate wanted, the multibody offset of a solve is that of the
+    filtered dL/dt less the part of the wanted rate it delivers: its share along the
+    wanted rate, between none and all of it. A body that delivers none of the wanted rate
+    leaves the CoP at the command (it is not pushed out towards the wanted ZMP in the
+    body's stead); one that delivers all of it or more has the rest offset, as does a
+    rate across the wanted one. Set up here: the filtered rate ``delivered`` times the
+    wanted one plus one across it (x, y), the vertical force that of the solve before."""
     from biped_dcm.robot.wbc import CMP_WEIGHT
 
-    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    q, v, q_ref, swing, cop = moving_state(robot, 0)
     wbc = WholeBodyController(
         robot, sole_half, WbcGains(momentum_weight=CMP_WEIGHT), lip_exact=True, ldot_filter=0.0
     )
-    wbc.want_cmp(np.array([0.01, 0.01]))
+    wbc.want_cmp(np.array([0.004, -0.003]))  # 1.3 N m: the CoP stays well inside the sole
     wanted = wbc._constants.view.ldot_wanted.copy()
     first = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
-    _, _, ldot = centroidal(robot, q, v, first.dv)
-    rest = ldot - wanted
-    offset = np.array([-rest[1], rest[0]]) / first.forces[:, 2].sum()
+    fz = first.forces[:, 2].sum()
+    assert fz > 0.5 * robot.total_mass * G  # the offset's force is this solve's, not the floor
+    across = np.array([-wanted[1], wanted[0], 0.7])
+    ldot = delivered * wanted + across
+    wbc.filtered_ldot[:] = ldot
+    rest = ldot - share * wanted
+    offset = np.array([-rest[1], rest[0]]) / fz
     second = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
     np.testing.assert_allclose(second.cop, cop + offset, atol=1e-6)

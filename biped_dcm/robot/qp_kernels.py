@@ -265,10 +265,18 @@ def tick(
     cx, cy = cop[0], cop[1]
     if k.lip_exact != 0:
         # the multibody offset (e_z x dL/dt) / F_z (see biped_dcm.robot.wbc), of the dL/dt
-        # not asked for (the CMP strategy's wanted rate moves the CMP on purpose)
+        # not asked for: the CMP strategy's wanted rate moves the CMP on purpose, as far
+        # as the body delivers it (the filtered rate's share along the wanted one, in
+        # [0, 1]); what it does not deliver is not made up for by the CoP
         fz = k.fz
-        cx = cx + -(k.ldot[1] - k.ldot_wanted[1]) / fz
-        cy = cy + (k.ldot[0] - k.ldot_wanted[0]) / fz
+        lx, ly = k.ldot[0], k.ldot[1]
+        wx, wy = k.ldot_wanted[0], k.ldot_wanted[1]
+        wanted2 = wx * wx + wy * wy
+        if wanted2 > 0.0:
+            share = min(max((lx * wx + ly * wy) / wanted2, 0.0), 1.0)
+            lx, ly = lx - share * wx, ly - share * wy
+        cx = cx + -ly / fz
+        cy = cy + lx / fz
     # The base joint's Jacobian (the trunk task reads its angular rows).
     frame_jacobian_lwa(J, p_base, k.chains[2], jac[3])
     if not assemble(
