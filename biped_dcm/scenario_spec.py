@@ -123,6 +123,8 @@ class RobotSpec:
         cmp_strategy: where the controller wants a ZMP outside the support polygon, ask
             the whole-body QP for the angular momentum rate that puts the CMP there
             (torque joint level only; :mod:`biped_dcm.robot.wbc`).
+        contact_weight: weight of the whole-body QP's task that holds the stance soles
+            still (torque joint level only; ``WbcGains.contact_weight``).
     """
 
     stance_width: float = 0.3
@@ -133,6 +135,7 @@ class RobotSpec:
     multibody_offset: bool = True
     joint_level: str = "torque"
     cmp_strategy: bool = False
+    contact_weight: float = 1000.0
 
 
 #: The robot's joint levels (``[robot] joint_level``).

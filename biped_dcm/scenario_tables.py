@@ -298,14 +298,15 @@ def read_robot(
         multibody_offset=r.boolean("multibody_offset", defaults.multibody_offset),
         joint_level=r.string("joint_level", defaults.joint_level, allowed=JOINT_LEVELS),
         cmp_strategy=r.boolean("cmp_strategy", defaults.cmp_strategy),
+        contact_weight=r.number("contact_weight", defaults.contact_weight, low=1.0, high=1e6),
     )
     r.done()
     if robot.joint_level == "position":
-        for key in ("kp", "kd"):
+        for key, task in (("kp", "posture"), ("kd", "posture"), ("contact_weight", "contact")):
             if key in r.given:
                 raise r.fail(
                     key,
-                    "is a gain of the whole-body QP's posture task: it applies only to "
+                    f"is a gain of the whole-body QP's {task} task: it applies only to "
                     f'joint_level = "torque" (got {show(getattr(robot, key))} with '
                     'joint_level = "position")',
                 )

@@ -118,6 +118,13 @@ BAD = [
     (_with(ROBOT, "robot", "cmp_strategy = 1"), "robot.cmp_strategy"),
     (_with(ROBOT, "robot", 'joint_level = "position"\ncmp_strategy = true'), "robot.cmp_strategy"),
     (_with(ROBOT, "robot", 'joint_level = "position"\nkd = 30.0'), "robot.kd"),
+    (_with(ROBOT, "robot", "contact_weight = 0.5"), "robot.contact_weight"),
+    (_with(ROBOT, "robot", "contact_weight = 1e7"), "robot.contact_weight"),
+    (_with(ROBOT, "robot", 'contact_weight = "high"'), "robot.contact_weight"),
+    (
+        _with(ROBOT, "robot", 'joint_level = "position"\ncontact_weight = 1e4'),
+        "robot.contact_weight",
+    ),
 ]
 
 

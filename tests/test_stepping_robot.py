@@ -10,7 +10,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from biped_dcm.loop import n_ticks_for, run_scenario
+from biped_dcm.loop import build_plan, make_backend, n_ticks_for, run_scenario
 from biped_dcm.recording.null import NullRecorder
 from biped_dcm.results import evaluate, summarize
 from biped_dcm.scenario import PushSpec, parse_scenario
@@ -133,7 +133,7 @@ def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, st
 def test_the_cmp_strategy_catches_a_backward_push_the_ankle_and_the_step_cannot():
     """Tracking, 10 N s backward at 40 % of the second step, stepping on (the margin
     table's setting): with the CoP already at the heel, the run is lost without the CMP
-    strategy (measured margin 9.5 N s) and recovered physically with it (18.5 N s): the
+    strategy (measured margin 9.5 N s) and recovered physically with it (23.0 N s): the
     feet held, the DCM back."""
     from pathlib import Path
 
@@ -158,3 +158,29 @@ def test_the_cmp_strategy_catches_a_backward_push_the_ankle_and_the_step_cannot(
     assert not log.fell
     assert result["pushes"][0]["recovered_at"] is not None, result["pushes"][0]
     assert result["robot"]["cmp_strategy"] is True
+
+
+def test_a_heavier_contact_task_keeps_a_push_the_default_weight_loses():
+    """Tracking, 20 N s inward at 40 % of the second step, with step adjustment and both
+    options: lost at the default ``robot.contact_weight`` (measured margin 19.0 N s),
+    recovered physically at 10 000 (24.0 N s, the top of the grid), which holds the
+    stance soles still against the other tasks; the setting reaches the whole-body QP."""
+    from pathlib import Path
+
+    from biped_dcm.scenario import load_scenario
+
+    settings = ["stepping.enabled=true", "stepping.double_support_min=0.05",
+                "robot.cmp_strategy=true"]  # fmt: skip
+    path = Path(__file__).resolve().parents[1] / "scenarios/push_forward_tracking.toml"
+    outcome = {}
+    for weight in (1000.0, 10000.0):
+        sc = load_scenario(path, [*settings, f"robot.contact_weight={weight}"])
+        sc = dataclasses.replace(sc, pushes=(PushSpec(1.4, 0.1, (0.0, -200.0)),))
+        backend = make_backend(sc, build_plan(sc))
+        assert backend.wbc.gains.contact_weight == weight
+        log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
+        outcome[weight] = (log.fell, evaluate(summarize(log), log)["pushes"][0])
+    fell, push = outcome[1000.0]
+    assert fell or push["recovered_at"] is None
+    fell, push = outcome[10000.0]
+    assert not fell and push["recovered_at"] is not None, push

@@ -151,7 +151,10 @@ class MujocoBackend:
         self._cmp = rs.cmp_strategy and rs.joint_level == "torque"
         self.wbc = WholeBodyController(
             self.robot, self.sole_half,
-            WbcGains(kp=rs.kp, kd=rs.kd, momentum_weight=CMP_WEIGHT if self._cmp else 0.0),
+            WbcGains(
+                kp=rs.kp, kd=rs.kd, contact_weight=rs.contact_weight,
+                momentum_weight=CMP_WEIGHT if self._cmp else 0.0,
+            ),
             lip_exact=rs.multibody_offset,
             dt=self.dt, limits=joint_level_limits(m, self.robot),
         )  # fmt: skip

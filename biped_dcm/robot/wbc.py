@@ -102,7 +102,8 @@ class WbcGains:
         base_weight: weight of the 6 floating-base rows of the posture task.
         joint_weight: weight of the 12 joint rows.
         force_weight: regularisation of the corner forces [1/N^2].
-        contact_weight: w_c, weight of the stance soles' zero-acceleration task.
+        contact_weight: w_c, weight of the stance soles' zero-acceleration task (the
+            scenario key ``robot.contact_weight``'s).
         contact_damping: k_c, sole velocity feedback in that task [1/s].
         trunk_weight: weight of the trunk-upright task (world frame), roll and pitch.
         trunk_yaw_weight: its weight about the world vertical: low, so that the trunk
@@ -123,7 +124,7 @@ class WbcGains:
     base_weight: float = 1.0
     joint_weight: float = 1.0
     force_weight: float = 1e-5
-    contact_weight: float = 1e3
+    contact_weight: float = RobotSpec.contact_weight
     trunk_weight: float = 10.0
     trunk_yaw_weight: float = 0.1
     swing_weight: float = 100.0
