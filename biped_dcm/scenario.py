@@ -102,6 +102,8 @@ __all__ = [
 
 #: The tables only a robot scenario (``backend = "mujoco"``) may have.
 ROBOT_ONLY_TABLES = ("robot", "sensing")
+#: The keys of the whole-body QP, which only the torque joint level has.
+TORQUE_ONLY_KEYS = ("robot.kp", "robot.kd", "robot.cmp_strategy", "robot.contact_weight")
 
 
 def robot_only(setting: str) -> bool:
@@ -148,14 +150,40 @@ def apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> dict[str, 
     return doc
 
 
+def _setting_key(setting: str) -> str:
+    return setting.partition("=")[0].strip()
+
+
+def _apply_where_applicable(doc: dict[str, Any], overrides: tuple[str, ...]) -> tuple[str, ...]:
+    """Set over ``doc`` those of ``overrides`` that apply to it and return them: the robot's
+    own tables' settings only on a robot scenario, and the whole-body QP's
+    (:data:`TORQUE_ONLY_KEYS`) only at the torque joint level. Each is judged after the
+    settings it depends on (a setting may change the backend or the joint level)."""
+    common = tuple(o for o in overrides if not robot_only(o))
+    apply_overrides(doc, common)
+    if doc.get("backend") != "mujoco":
+        return common
+    robot = tuple(o for o in overrides if robot_only(o) and _setting_key(o) not in TORQUE_ONLY_KEYS)
+    apply_overrides(doc, robot)
+    table = doc.get("robot")
+    joint_level = table.get("joint_level", "torque") if isinstance(table, dict) else "torque"
+    if joint_level == "position":
+        applied = set(common + robot)
+        return tuple(o for o in overrides if o in applied)
+    torque = tuple(o for o in overrides if _setting_key(o) in TORQUE_ONLY_KEYS)
+    apply_overrides(doc, torque)
+    return overrides
+
+
 def load_scenario(
     path: str | Path, overrides: Sequence[str] = (), where_applicable: bool = False
 ) -> Scenario:
     """Read and validate a scenario file, with ``overrides`` (``TABLE.KEY=VALUE``, see
     :func:`apply_overrides`) set over it. ``where_applicable`` (``check --set``, one set
     of settings over many files): the settings of the robot's own tables
-    (:data:`ROBOT_ONLY_TABLES`) are left out for a point-mass scenario instead of being
-    an error; :attr:`Scenario.overrides` lists those applied.
+    (:data:`ROBOT_ONLY_TABLES`) are left out for a point-mass scenario, and those of the
+    whole-body QP (:data:`TORQUE_ONLY_KEYS`) for one at the position joint level,
+    instead of being errors; :attr:`Scenario.overrides` lists those applied.
 
     Raises:
         ScenarioError: unreadable file, TOML syntax error, unknown key, wrong type or
@@ -197,14 +225,7 @@ def load_scenario(
         ) from None
     overrides = tuple(overrides)
     if where_applicable:
-        # Settings of the robot's own tables only where the scenario (with the other
-        # settings, which may set its backend) runs on the robot.
-        common = tuple(o for o in overrides if not robot_only(o))
-        apply_overrides(doc, common)
-        if doc.get("backend") != "mujoco":
-            overrides = common
-        else:
-            apply_overrides(doc, tuple(o for o in overrides if robot_only(o)))
+        overrides = _apply_where_applicable(doc, overrides)
     else:
         apply_overrides(doc, overrides)
     try:

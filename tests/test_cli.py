@@ -327,6 +327,18 @@ def test_a_setting_of_the_robots_tables_is_left_out_of_point_mass_scenarios(tmp_
     assert moved.backend == "mujoco" and moved.robot.kp == 150.0
     with pytest.raises(ScenarioError, match=r"robot \(from --set\)"):
         load_scenario(tmp_path / "l.toml", ["robot.kp=150.0"])  # run/plan: still an error
+    # The whole-body QP's keys only at the torque joint level.
+    position = _write(tmp_path, ROBOT + '[robot]\njoint_level = "position"\n', "p.toml")
+    settings = ["robot.contact_weight=1e4", "robot.cmp_strategy=true", "robot.swing_clearance=0.06"]
+    servo = load_scenario(position, settings, where_applicable=True)
+    assert servo.overrides == ("robot.swing_clearance=0.06",)
+    assert servo.robot.contact_weight == 1000.0 and servo.robot.swing_clearance == 0.06
+    torque = load_scenario(
+        position, ['robot.joint_level="torque"', *settings], where_applicable=True
+    )
+    assert torque.robot.contact_weight == 1e4 and torque.robot.cmp_strategy
+    with pytest.raises(ScenarioError, match=r"robot.contact_weight \(from --set\)"):
+        load_scenario(position, settings)
 
 
 def test_check_set_applies_to_every_scenario_it_can(tmp_path, capsys):
