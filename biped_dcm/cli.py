@@ -88,8 +88,9 @@ def _parser() -> argparse.ArgumentParser:
     add_set_argument(
         c,
         help="set a scenario key over every file, VALUE in TOML (e.g. --set "
-        "stepping.enabled=true); [robot] and [sensing] keys only on the robot's scenarios; "
-        "repeat for more keys",
+        "stepping.enabled=true); [robot] and [sensing] keys only on the robot's scenarios, "
+        "the whole-body QP's (robot.kp, kd, cmp_strategy, contact_weight) only at the torque "
+        "joint level; repeat for more keys",
     )
     from biped_dcm.sweep.command import add_parser as add_sweep_parser
 
