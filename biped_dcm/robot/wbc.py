@@ -44,7 +44,9 @@ the wanted ZMP less the clamped one the wanted rate is dL/dt = F_z (-r_y, r_x, 0
 capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's weight. A task
 ``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L = :data:`CMP_WEIGHT`; held at
 dL/dt = 0 while nothing is wanted) asks for it, and the multibody offset below then
-shifts the CoP by the dL/dt not wanted only. The CoP still stays inside the support
+shifts the CoP by the dL/dt not wanted: the filtered rate less the part of the wanted
+one it delivers (its share along the wanted rate, between none and all of it), so that
+a rate the body does not deliver is not asked of the CoP instead. The CoP still stays inside the support
 polygon; only the CMP may leave it, by leaning or swinging the body, for as long as the
 posture and trunk tasks let it.
 
