@@ -46,9 +46,9 @@ capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's weight. A task
 dL/dt = 0 while nothing is wanted) asks for it, and the multibody offset below then
 shifts the CoP by the dL/dt not wanted: the filtered rate less the part of the wanted
 one it delivers (its share along the wanted rate, between none and all of it), so that
-a rate the body does not deliver is not asked of the CoP instead. The CoP still stays inside the support
-polygon; only the CMP may leave it, by leaning or swinging the body, for as long as the
-posture and trunk tasks let it.
+a rate the body does not deliver is not asked of the CoP instead. The CoP still stays
+inside the support polygon; only the CMP may leave it, by leaning or swinging the body,
+for as long as the posture and trunk tasks let it.
 
 Solving it (:mod:`biped_dcm.robot.qp_kernels`, compiled): the QP is assembled from the
 Pinocchio quantities and solved by a dual active-set iteration (Goldfarb-Idnani, each
