@@ -186,12 +186,12 @@ def _load_or_none(path: str, overrides: tuple[str, ...] = ()):
 def _check_settings_used(overrides: tuple[str, ...], scenarios: dict[str, Any]) -> None:
     """Raise UsageError for a setting that applies to none of the valid scenarios found
     (a robot table's setting among point-mass scenarios only)."""
-    from biped_dcm.scenario import TORQUE_ONLY_KEYS
+    from biped_dcm.scenario import TORQUE_ONLY_KEYS, setting_key
 
     valid = [sc for sc in scenarios.values() if sc is not None]
     for setting in overrides:
         if valid and not any(setting in sc.overrides for sc in valid):
-            key = setting.partition("=")[0].strip()
+            key = setting_key(setting)
             where = (
                 'a whole-body QP key: robot scenarios at joint_level = "torque" only'
                 if key in TORQUE_ONLY_KEYS

@@ -106,9 +106,14 @@ ROBOT_ONLY_TABLES = ("robot", "sensing")
 TORQUE_ONLY_KEYS = ("robot.kp", "robot.kd", "robot.cmp_strategy", "robot.contact_weight")
 
 
+def setting_key(setting: str) -> str:
+    """The ``TABLE.KEY`` of a ``TABLE.KEY=VALUE`` setting."""
+    return setting.partition("=")[0].strip()
+
+
 def robot_only(setting: str) -> bool:
     """Whether a ``TABLE.KEY=VALUE`` setting is of a table only the robot has."""
-    return setting.partition("=")[0].strip().split(".")[0] in ROBOT_ONLY_TABLES
+    return setting_key(setting).split(".")[0] in ROBOT_ONLY_TABLES
 
 
 def safe_name(text: str) -> str:
@@ -150,10 +155,6 @@ def apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> dict[str, 
     return doc
 
 
-def _setting_key(setting: str) -> str:
-    return setting.partition("=")[0].strip()
-
-
 def _apply_where_applicable(doc: dict[str, Any], overrides: tuple[str, ...]) -> tuple[str, ...]:
     """Set over ``doc`` those of ``overrides`` that apply to it and return them: the robot's
     own tables' settings only on a robot scenario, and the whole-body QP's
@@ -163,15 +164,13 @@ def _apply_where_applicable(doc: dict[str, Any], overrides: tuple[str, ...]) -> 
     apply_overrides(doc, common)
     if doc.get("backend") != "mujoco":
         return common
-    robot = tuple(o for o in overrides if robot_only(o) and _setting_key(o) not in TORQUE_ONLY_KEYS)
+    robot = tuple(o for o in overrides if robot_only(o) and setting_key(o) not in TORQUE_ONLY_KEYS)
     apply_overrides(doc, robot)
     table = doc.get("robot")
     joint_level = table.get("joint_level", "torque") if isinstance(table, dict) else "torque"
     if joint_level == "position":
-        applied = set(common + robot)
-        return tuple(o for o in overrides if o in applied)
-    torque = tuple(o for o in overrides if _setting_key(o) in TORQUE_ONLY_KEYS)
-    apply_overrides(doc, torque)
+        return tuple(o for o in overrides if setting_key(o) not in TORQUE_ONLY_KEYS)
+    apply_overrides(doc, tuple(o for o in overrides if setting_key(o) in TORQUE_ONLY_KEYS))
     return overrides
 
 
@@ -233,7 +232,7 @@ def load_scenario(
     except RecursionError:
         raise ScenarioError(where, "(toml)", "arrays or tables nested too deeply") from None
     except ScenarioError as exc:
-        given = [o.partition("=")[0].strip() for o in overrides]
+        given = [setting_key(o) for o in overrides]
         if exc.key and any(
             exc.key == k or exc.key.startswith(k + ".") or k.startswith(exc.key + ".")
             for k in given
