@@ -184,3 +184,33 @@ def test_a_heavier_contact_task_keeps_a_push_the_default_weight_loses():
     assert fell or push["recovered_at"] is None
     fell, push = outcome[10000.0]
     assert not fell and push["recovered_at"] is not None, push
+
+
+def test_the_cmp_strategy_leaves_a_walk_without_pushes_on_its_plan():
+    """The fast walk under end-of-step (T = 0.6 s, no pushes) with ``robot.cmp_strategy``
+    stays within its scenario's 10 mm DCM bound: while no rate is wanted the momentum
+    task holds dL/dt = 0 only at its lighter weight (measured 4.8 mm RMS; at the full
+    CMP weight it fought the swing leg's momentum, 12.6 mm), and the run passes its
+    expectations. The full weight is back the tick a rate is wanted."""
+    from pathlib import Path
+
+    from biped_dcm.robot.wbc import CMP_IDLE_WEIGHT, CMP_WEIGHT
+    from biped_dcm.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "scenarios/walk_fast_end_of_step.toml"
+    sc = load_scenario(path, ["robot.cmp_strategy=true"])
+    backend = make_backend(sc, build_plan(sc))
+    weights = set()
+    solve = backend.wbc.solve
+
+    def watched(*args, **kwargs):
+        weights.add(float(backend.wbc._constants.view.momentum_weight))
+        return solve(*args, **kwargs)
+
+    backend.wbc.solve = watched
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
+    result = evaluate(summarize(log), log)
+    assert not log.fell
+    assert result["metrics"]["dcm_error_rms"] < 0.010, result["metrics"]["dcm_error_rms"]
+    assert result["passed"], result.get("checks")
+    assert CMP_IDLE_WEIGHT in weights and weights <= {CMP_IDLE_WEIGHT, CMP_WEIGHT}

@@ -42,13 +42,14 @@ is asked of the body's angular momentum. On the LIP the COM obeys the centroidal
 pivot, CMP = CoP + (dL_y, -dL_x) / F_z (L the centroidal angular momentum), so with r
 the wanted ZMP less the clamped one the wanted rate is dL/dt = F_z (-r_y, r_x, 0),
 capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's weight. A task
-``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L = :data:`CMP_WEIGHT`; held at
-dL/dt = 0 while nothing is wanted) asks for it, and the multibody offset below then
-shifts the CoP by the dL/dt not wanted: the filtered rate less the part of the wanted
-one it delivers (its share along the wanted rate, between none and all of it), so that
-a rate the body does not deliver is not asked of the CoP instead. The CoP still stays
-inside the support polygon; only the CMP may leave it, by leaning or swinging the body,
-for as long as the posture and trunk tasks let it.
+``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L = :data:`CMP_WEIGHT`; while
+nothing is wanted it holds dL/dt = 0 at the lighter :data:`CMP_IDLE_WEIGHT`) asks for
+it, and the multibody offset below then shifts the CoP by the dL/dt not wanted: the
+filtered rate less the part of the wanted one it delivers (its share along the wanted
+rate, between none and all of it), so that a rate the body does not deliver is not asked
+of the CoP instead. The CoP still stays inside the support polygon; only the CMP may
+leave it, by leaning or swinging the body, for as long as the posture and trunk tasks
+let it.
 
 Solving it (:mod:`biped_dcm.robot.qp_kernels`, compiled): the QP is assembled from the
 Pinocchio quantities and solved by a dual active-set iteration (Goldfarb-Idnani, each
@@ -91,6 +92,10 @@ COP_MARGIN = 1e-3  # [m] the solved CoP keeps this far inside the stance corners
 #: rate it asks for [N m] (about what the trunk's righting after a 7 N s push gives).
 CMP_WEIGHT = 10.0
 CMP_LDOT_MAX = 30.0
+#: The task's weight while no rate is wanted (dL/dt held at 0, a light damping of the
+#: body's angular momentum): the full CMP_WEIGHT then fought the momentum a fast walk's
+#: swing leg carries (docs/stepping.md, "The CMP strategy").
+CMP_IDLE_WEIGHT = 3.0
 
 
 @dataclass(frozen=True)
@@ -256,7 +261,10 @@ class WholeBodyController:
         c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
         c.swing_height_weight[...] = g.swing_height_weight
         c.trunk_yaw_weight[...] = g.trunk_yaw_weight
-        c.momentum_weight[...] = g.momentum_weight
+        # The momentum task's weights while a rate is wanted and while none is (want_cmp).
+        self._momentum_weight = g.momentum_weight
+        self._idle_weight = min(g.momentum_weight, CMP_IDLE_WEIGHT)
+        c.momentum_weight[...] = self._idle_weight
         c.ldot_wanted[:] = 0.0
         c.contact_weight[...] = g.contact_weight
         c.force_weight[...], c.mu[...] = self._h_force, self._mu
@@ -405,13 +413,22 @@ class WholeBodyController:
 
     def want_cmp(self, offset: np.ndarray | None) -> None:
         """The CMP strategy: ask the next solves for the angular momentum rate that puts
-        the CMP ``offset`` (2,) [m] from the CoP (the wanted ZMP less the clamped one;
-        None or zero: dL/dt = 0), capped at :data:`CMP_LDOT_MAX`. Needs a
-        ``momentum_weight`` > 0 to act."""
-        wanted = self._constants.view.ldot_wanted
-        if offset is None:
+        the CMP ``offset`` (2,) [m] from the CoP (the wanted ZMP less the clamped one),
+        capped at :data:`CMP_LDOT_MAX`. Needs a ``momentum_weight`` > 0 to act.
+
+        ``None`` or a zero offset asks for dL/dt = 0 at the task's lighter weight,
+        :data:`CMP_IDLE_WEIGHT` (at most ``momentum_weight``): a light damping of the
+        body's angular momentum. Holding it at the full weight fought the momentum a
+        walk's swing leg carries: the fast walk under end-of-step followed its plan at
+        12.6 mm RMS (4.8 mm at the lighter weight, 4.7 without the task).
+        """
+        c = self._constants.view
+        wanted = c.ldot_wanted
+        if offset is None or (offset[0] == 0.0 and offset[1] == 0.0):
             wanted[:] = 0.0
+            c.momentum_weight[...] = self._idle_weight
             return
+        c.momentum_weight[...] = self._momentum_weight
         fz = self._weight
         lx, ly = -fz * float(offset[1]), fz * float(offset[0])
         n = math.hypot(lx, ly)
