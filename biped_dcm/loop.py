@@ -223,6 +223,7 @@ def run_scenario(
     reference = plan.reference
     saturated = log.saturated
     want_zmp = getattr(backend, "want_zmp", None)  # optional (backends.base.Backend)
+    landed = getattr(backend, "landed_position", None)  # optional, as want_zmp
     backend_record = backend.record
     clamp_fast = ZmpClamp(margin)
     # Stage clocks [s]: measure, controller, advance, recording, whole ticks.
@@ -238,7 +239,7 @@ def run_scenario(
             m = backend.observe()
             c1 = clock()
             if stepping is not None:
-                adapted = stepping.update(tick, t, m.dcm, m.com)
+                adapted = stepping.update(tick, t, m.dcm, m.com, landed)
                 if adapted is not None:
                     plan = log.plan = adapted
                     reference, t_end = plan.reference, plan.t_end

@@ -107,8 +107,8 @@ def test_push_margin_set_changes_a_scenario_key_and_names_a_bad_one():
 def test_push_margin_check_above_lists_what_survives_past_the_first_failure():
     """``--check-above N`` runs the N grid impulses above each first failure and lists
     those survived: exactly the ones that a run of each, made here, survives. The case
-    is one whose margin is no clean edge (the robot, end-of-step, backward at 70 % of the
-    step with both step-adjustment options: it loses 11.0-12.0 N s, survives 12.5)."""
+    is one whose margin is no clean edge (the robot, tracking, inward at 70 % of the step
+    with the three recommended keys: it loses 16.5 N s, survives 17.0)."""
     import re
     import subprocess
     import sys
@@ -117,25 +117,27 @@ def test_push_margin_check_above_lists_what_survives_past_the_first_failure():
     from biped_dcm.sweep import Case
     from biped_dcm.sweep.bisection import survives
 
-    settings = ["stepping.double_support_min=0.05", "robot.cmp_strategy=true"]
+    settings = [
+        "stepping.double_support_min=0.05", "robot.cmp_strategy=true", "robot.contact_weight=1e4"
+    ]  # fmt: skip
     proc = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "push_margin.py"), "--backends", "mujoco",
          "--estimators", "kinematic_inertial", "--stepping", "on", "--controllers",
-         "end_of_step", "--directions", "backward", "--starts", "1.7", "--tolerance", "0.5",
-         "--max-impulse", "13", "--jobs", "2", "--check-above", "3", "--set", *settings],
+         "tracking", "--directions", "right", "--starts", "1.7", "--tolerance", "0.5",
+         "--max-impulse", "24", "--jobs", "2", "--check-above", "3", "--set", *settings],
         capture_output=True, text=True, timeout=900,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
-    row = next(line for line in lines if line.startswith("end_of_step"))
+    row = next(line for line in lines if line.startswith("tracking"))
     hi = float(re.findall(r"\d+\.\d+", row)[1])
     after = lines[lines.index(next(x for x in lines if x.startswith("above each"))) + 1]
-    assert after.startswith("mujoco stepping") and "backward" in after, after
+    assert after.startswith("mujoco stepping") and "right" in after, after
     listed = [float(v) for v in re.findall(r"\d+\.\d+", after.split(":", 1)[1])]
     sc = load_scenario(
         ROOT / "scenarios" / "push_forward_tracking.toml",
-        [*settings, "stepping.enabled=true", 'controller.kind="end_of_step"'],
+        [*settings, "stepping.enabled=true"],
     )
-    case = Case(180.0, (1.7 - 1.2) / 0.8, 1.7, 0.1)
+    case = Case(270.0, (1.7 - 1.2) / 0.8, 1.7, 0.1)
     expected = [hi + 0.5 * i for i in (1, 2, 3) if survives(sc, case, hi + 0.5 * i).survived]
     assert listed == expected and listed, (row, after, expected)

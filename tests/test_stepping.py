@@ -797,3 +797,38 @@ def test_shifted_footprints_after_next_stay_inside_the_step_limits():
                 assert step[0] <= SEVEN[j][0] - SEVEN[j - 1][0] + 1e-12
             assert ON.width_min - 1e-12 <= abs(step[1]) <= ON.width_max + 1e-12
             assert np.hypot(*(fp[j] - fp[j - 2])) <= LEG_SPAN + 1e-12
+
+
+def test_the_step_box_is_laid_out_from_where_the_stance_foot_landed():
+    """A stance foot that landed 60 mm off its footprint towards the swing side (as a
+    hurried swing lands short) takes the step box with it: the next footprint keeps
+    ``width_min`` from the foot itself, where the plan's footprint would have let the
+    soles overlap; the ankle check and the CoP the adapter holds stay on the footprint,
+    as the plan's ZMP does. Without a landed position the box is the footprint's."""
+    from biped_dcm.loop import build_plan, build_stepping
+
+    sc = parse_scenario(tomllib.loads(LIP_WALK.format(kind="tracking", enabled="true")))
+    plan = build_plan(sc)
+    t = 1.4  # single support of step 1, on the left foot at (0.3, 0.3)
+    tick = round(t / sc.sim.dt)
+    dcm = plan.dcm(t) + np.array([0.0, 0.12])  # pushed towards the stance side
+    footprint = np.array(plan.footsteps[1])
+    landed_at = footprint + np.array([0.0, -0.06])
+    width_min = sc.stepping.width_min
+    decided = {}
+    for name, landed in (("plan", None), ("foot", lambda side: landed_at.copy())):
+        stage = build_stepping(sc, plan)
+        assert stage.update(tick, t, dcm, None, landed) is not None
+        problem, decision = stage.last
+        decided[name] = (problem, decision)
+    plan_problem, plan_decision = decided["plan"]
+    foot_problem, foot_decision = decided["foot"]
+    np.testing.assert_array_equal(plan_problem.stance, footprint)
+    np.testing.assert_array_equal(foot_problem.stance, landed_at)
+    np.testing.assert_array_equal(foot_problem.cop, plan_problem.cop)
+    # The push sends the footprint in to width_min, from whichever stance it is given.
+    assert plan_decision.footprint[1] == pytest.approx(footprint[1] - width_min, abs=1e-9)
+    assert foot_decision.footprint[1] <= landed_at[1] - width_min + 1e-9
+    # From the plan's footprint that step would come 90 mm from the foot: soles 0.12 m
+    # wide overlap.
+    assert landed_at[1] - plan_decision.footprint[1] < sc.model.sole_width

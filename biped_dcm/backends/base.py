@@ -62,7 +62,10 @@ class Backend(Protocol):
 
         A backend may also have ``want_zmp(wanted)``: the loop then gives it, before
         :meth:`advance`, the controller's ZMP before the support-polygon clamp (the robot's
-        CMP strategy asks the body's angular momentum for the difference)."""
+        CMP strategy asks the body's angular momentum for the difference). And
+        ``landed_position(side)``: where its ``side`` foot last landed as it knows it
+        ((2,) [m], from its own sensors), which step adjustment then works from instead of
+        the footprint (:meth:`~biped_dcm.stepping.stage.SteppingStage.update`)."""
 
     def fall_reason(self) -> str | None:
         """Why the robot is deemed fallen, or ``None``."""

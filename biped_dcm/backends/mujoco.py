@@ -289,6 +289,11 @@ class MujocoBackend:
     def support_polygon(self) -> SupportPolygon:
         return self.phase.polygon()
 
+    def landed_position(self, side: str) -> np.ndarray:
+        """Where the ``side`` sole last landed (2,) [m], as the estimator placed it (the
+        support phase's stance reference), not where the plan put it."""
+        return self.phase.landed_arrays[side][1][:2].copy()
+
     def want_zmp(self, wanted: np.ndarray) -> None:
         """The controller's ZMP before the clamp (``[robot] cmp_strategy``: the next
         :meth:`advance` asks the whole-body QP for the angular momentum rate that puts the

@@ -106,6 +106,7 @@ class SteppingStage:
         u = np.array(plan.footsteps[k + 1])
         contacts = gait_schedule(plan, self.stance_width).steps[k]
         self._nominal = (u, plan.step_end(k), contacts.t_liftoff)
+        self._support = contacts.support
         # The offsets are judged at the end of the double support after each touch-down.
         # The plan's is always a candidate; double_support_min, where shorter, is another
         # (its nominal offsets those of the plan with the short ramp), and each decision
@@ -151,8 +152,15 @@ class SteppingStage:
             )
         return ds, b, second
 
-    def update(self, tick: int, t: float, dcm: np.ndarray, com=None) -> DcmPlan | None:
-        """The new plan if this tick's decision re-made it, else None."""
+    def update(self, tick: int, t: float, dcm: np.ndarray, com=None, landed=None) -> DcmPlan | None:
+        """The new plan if this tick's decision re-made it, else None.
+
+        ``landed``: optional, ``landed(side)`` is where the robot's ``side`` foot landed
+        as it knows it ((2,) [m], from its sensors; None: where the plan put it). The
+        step box is then laid out from the stance foot there, not from its footprint: a
+        foot that landed off its footprint moves the box with it, so the next footprint
+        keeps ``width_min`` from the foot itself (and the step after next starts from it).
+        """
         plan = self.plan
         if t >= plan.t_end:
             return None
@@ -170,21 +178,31 @@ class SteppingStage:
             return None
         c0 = time.perf_counter()
         try:
-            return self._decide(tick, t, k, left, np.asarray(dcm, dtype=float), w, com)
+            foot = None if landed is None else landed(self._support)
+            return self._decide(tick, t, k, left, np.asarray(dcm, dtype=float), w, com, foot)
         finally:
             self.solve_time += time.perf_counter() - c0
 
-    def _decide(self, tick, t, k, left, dcm, w, com=None) -> DcmPlan | None:
+    def _decide(self, tick, t, k, left, dcm, w, com=None, landed=None) -> DcmPlan | None:
         plan, spec = self.plan, self.spec
-        stance = plan.footsteps[k]
+        stance = np.asarray(plan.footsteps[k], dtype=float)
+        # The step box is laid out from the stance foot where it landed (the plan's ZMP,
+        # the ankle check and the CoP held stay on the footprint the controllers act on).
+        foot = stance if landed is None else np.asarray(landed, dtype=float)
         tau = math.exp(w * left)
         d = tau / (tau - 1.0) * (dcm - plan.dcm(t))
         if abs(d[0]) <= self.ankle[0] and abs(d[1]) <= self.ankle[1]:
             return None
         u_nom, t_td_nom, liftoff = self._nominal
-        ds0, b0, second0 = self._candidates[0]
+        candidates = self._candidates
+        if foot is not stance:  # the step after next starts from the foot too
+            candidates = [
+                (ds, b, None if sec is None else dataclasses.replace(sec, stance=foot))
+                for ds, b, sec in candidates
+            ]
+        ds0, b0, second0 = candidates[0]
         common = StepProblem(
-            stance=stance,
+            stance=foot,
             side=lateral_side(self.nominal.footsteps, k),
             dcm=dcm,
             cop=stance + np.clip(d, -self.ankle, self.ankle),
@@ -202,7 +220,7 @@ class SteppingStage:
             horizontal_fraction=SWING_HORIZONTAL_FRACTION,
         )
         best = None
-        for i, (ds, b_nom, second) in enumerate(self._candidates):
+        for i, (ds, b_nom, second) in enumerate(candidates):
             problem = (
                 common
                 if i == 0
