@@ -49,6 +49,7 @@ from biped_dcm.scenario_tables import (  # the bounds, importable from here too
     ROBOT_MIN_SWING,
     ROBOT_SOLE,
     ROBOT_STANCE_WIDTH,
+    WHOLE_BODY_QP_KEYS,
     read_controller,
     read_expect,
     read_model,
@@ -76,6 +77,7 @@ __all__ = [
     "ROBOT_MIN_SWING",
     "ROBOT_SOLE",
     "ROBOT_STANCE_WIDTH",
+    "WHOLE_BODY_QP_KEYS",
     "robot_max_stance_width",
     "CONTROLLER_KINDS",
     "MAX_TEXT",
@@ -103,7 +105,7 @@ __all__ = [
 #: The tables only a robot scenario (``backend = "mujoco"``) may have.
 ROBOT_ONLY_TABLES = ("robot", "sensing")
 #: The keys of the whole-body QP, which only the torque joint level has.
-TORQUE_ONLY_KEYS = ("robot.kp", "robot.kd", "robot.cmp_strategy", "robot.contact_weight")
+TORQUE_ONLY_KEYS = tuple(f"robot.{key}" for key in WHOLE_BODY_QP_KEYS)
 
 
 def setting_key(setting: str) -> str:
