@@ -283,6 +283,12 @@ class RetargetedSwing:
             self._knots = (left,)
             self._cv = (_hermite(z0, vz0, float(p1[2]), 0.0, left),)
 
+    @property
+    def horizontal_end(self) -> float:
+        """When the re-aimed sole's horizontal motion ends [s] (it is at ``end``'s x, y
+        from then on)."""
+        return self._t0 + self._h
+
     def sample(self, t: float) -> SwingSample:
         """Sole position, velocity and acceleration at ``t`` [s] (before ``t_now`` the
         values at ``t_now``; after the touch-down, ``end`` at rest)."""

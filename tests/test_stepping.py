@@ -331,6 +331,14 @@ def test_retargeted_swing_is_smooth_and_lands_on_the_new_footprint():
     for t in (1.55, 1.7, 1.8):
         fd = (new.sample(t + h).position - new.sample(t - h).position) / (2 * h)
         np.testing.assert_allclose(fd, new.sample(t).velocity, atol=1e-5)
+    # Its horizontal motion ends at horizontal_end (the sole then only comes down: the
+    # whole-body QP's settled swing), moving until then.
+    end = new.horizontal_end
+    assert t_now < end < 1.85
+    assert np.hypot(*new.sample(end - 0.01).velocity[:2]) > 0.01
+    for t in (end, end + 0.01, 1.85 - 1e-6):
+        np.testing.assert_array_equal(new.sample(t).position[:2], [0.8, 0.1])
+        np.testing.assert_array_equal(new.sample(t).velocity[:2], [0.0, 0.0])
 
 
 LIP_WALK = """

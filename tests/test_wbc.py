@@ -840,3 +840,29 @@ def test_lip_exact_offsets_all_but_the_wanted_rate_the_body_delivers(
     offset = np.array([-rest[1], rest[0]]) / fz
     second = wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, swing)
     np.testing.assert_allclose(second.cop, cop + offset, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_settled_swing_is_weighed_as_its_height_row(robot, sole_half, seed):
+    """A re-aimed swing whose horizontal motion is done (``SwingTask.settled``): the QP is
+    exactly that of a controller whose whole swing task has the height row's weight; the
+    next unsettled swing is back at the common weight (nothing carries over)."""
+    q, v, q_ref, swing, cop = moving_state(robot, seed)
+    settled = dataclasses.replace(swing, settled=True)
+    base = WbcGains()
+    heavy = dataclasses.replace(base, swing_weight=base.swing_height_weight)
+    assert heavy.swing_weight != base.swing_weight
+
+    def qp(gains, task, before=None):
+        wbc = WholeBodyController(robot, sole_half, gains, lip_exact=False)
+        if before is not None:
+            wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, before)
+        wbc.solve(q, v, q_ref, ZERO, ZERO, ("left",), cop, task)
+        return wbc.last_qp()
+
+    got, want = qp(base, settled), qp(heavy, swing)
+    np.testing.assert_allclose(got.H, want.H, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(got.g, want.g, rtol=1e-12, atol=1e-9)
+    plain, again = qp(base, swing), qp(base, swing, before=settled)
+    np.testing.assert_array_equal(again.H, plain.H)
+    assert not np.allclose(plain.H, got.H)

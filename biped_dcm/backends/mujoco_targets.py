@@ -127,5 +127,7 @@ class Targets:
                 horizontal_fraction=self.horizontal_fraction,
             )
             self._swing_step = step.index
-        sample = self._swing.sample(t)
-        return SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration)
+        swing = self._swing
+        sample = swing.sample(t)
+        settled = isinstance(swing, RetargetedSwing) and t >= swing.horizontal_end
+        return SwingTask(step.swing, sample.position, sample.velocity, sample.acceleration, settled)

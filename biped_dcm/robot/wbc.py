@@ -147,12 +147,17 @@ class WbcGains:
 @dataclass(frozen=True)
 class SwingTask:
     """The swing sole's reference in the world frame: ``side``, position, velocity,
-    acceleration (3,) [m, m/s, m/s^2]; its orientation reference is level."""
+    acceleration (3,) [m, m/s, m/s^2]; its orientation reference is level. ``settled``:
+    a swing re-aimed by step adjustment whose horizontal motion is done (the sole only
+    comes down now): the QP then weighs the whole swing task as its height row
+    (``swing_height_weight``), so that the hurried sole stops where it was sent instead
+    of drifting on towards the stance foot."""
 
     side: str
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    settled: bool = False
 
 
 @dataclass(frozen=True)
@@ -363,6 +368,10 @@ class WholeBodyController:
         if n_feet not in (1, 2):
             raise WbcError(f"the whole-body QP needs one or two stance feet, got {stance}")
         ws = self._last = self._ws[2 * n_feet - 2 + (swing is not None)]
+        settled = swing is not None and swing.settled
+        self._constants.view.swing_weight[...] = (
+            self.gains.swing_height_weight if settled else self.gains.swing_weight
+        )
 
         # One Pinocchio pass: M, nle, joint Jacobians, the joint accelerations at dv = 0
         # (what the soles' classical accelerations read: the dJ v terms), and the
