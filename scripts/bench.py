@@ -266,6 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'bare mj_step':14s}{bare_wall:10.3f}{bare_tick:15.1f}{sim_time / bare_wall:13.1f}")
     print(f"ratio loop / bare tick: {loop_tick / bare_tick:.1f}")
     print(
+        "(bare mj_step: the same scene standing on its keyframe, its position servos "
+        "holding it, so that it keeps its foot contacts; the loop steps it walking, on "
+        "torque motors)"
+    )
+    print(
         f"outside the tick loop, in this process (set-up, weight shift, final flush; "
         f"imports and kernels already loaded): {statistics.median(outside):.2f} s"
     )
