@@ -85,11 +85,13 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--out", metavar="DIR", help="also write each scenario's results JSON and recording here"
     )
+    from biped_dcm.scenario import WHOLE_BODY_QP_KEYS
+
     add_set_argument(
         c,
         help="set a scenario key over every file, VALUE in TOML (e.g. --set "
         "stepping.enabled=true); [robot] and [sensing] keys only on the robot's scenarios, "
-        "the whole-body QP's (robot.kp, kd, cmp_strategy, contact_weight) only at the torque "
+        f"the whole-body QP's (robot.{', '.join(WHOLE_BODY_QP_KEYS)}) only at the torque "
         "joint level; repeat for more keys",
     )
     from biped_dcm.sweep.command import add_parser as add_sweep_parser

@@ -46,10 +46,10 @@ ROBOT_MIN_SWING = 0.2
 #: Lateral distance of the robot's soles side by side [m]: no overlap (sole 0.12 m wide)
 #: to what its hips reach (the set-up's IK, measured).
 ROBOT_STANCE_WIDTH = (0.15, 0.38)
-#: The ``[robot]`` keys of the whole-body QP, which only the torque joint level has:
-#: each gain with the task it weighs, and the CMP strategy's switch (None).
-WHOLE_BODY_QP_KEYS = {"kp": "posture", "kd": "posture", "cmp_strategy": None,
-                      "contact_weight": "contact"}  # fmt: skip
+#: The ``[robot]`` gains of the whole-body QP, each with the task it weighs.
+WHOLE_BODY_QP_GAINS = {"kp": "posture", "kd": "posture", "contact_weight": "contact"}
+#: The ``[robot]`` keys only the torque joint level has: those gains and the CMP strategy.
+WHOLE_BODY_QP_KEYS = (*WHOLE_BODY_QP_GAINS, "cmp_strategy")
 
 
 def robot_max_stance_width(com_height: float) -> float:
@@ -306,8 +306,7 @@ def read_robot(
     )
     r.done()
     if robot.joint_level == "position":
-        gains = [(key, task) for key, task in WHOLE_BODY_QP_KEYS.items() if task is not None]
-        for key, task in gains:
+        for key, task in WHOLE_BODY_QP_GAINS.items():
             if key in r.given:
                 raise r.fail(
                     key,
@@ -315,13 +314,12 @@ def read_robot(
                     f'joint_level = "torque" (got {show(getattr(robot, key))} with '
                     'joint_level = "position")',
                 )
-        for key in (key for key, task in WHOLE_BODY_QP_KEYS.items() if task is None):
-            if getattr(robot, key):
-                raise r.fail(
-                    key,
-                    "asks the whole-body QP for angular momentum: it applies only to "
-                    'joint_level = "torque" (got true with joint_level = "position")',
-                )
+        if robot.cmp_strategy:
+            raise r.fail(
+                "cmp_strategy",
+                "asks the whole-body QP for angular momentum: it applies only to "
+                'joint_level = "torque" (got true with joint_level = "position")',
+            )
     if robot_backend and robot.stance_width > robot_max_stance_width(com_height) + 1e-12:
         key = "robot.stance_width" if "stance_width" in r.given else omega_key
         raise ScenarioError(

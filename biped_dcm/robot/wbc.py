@@ -264,6 +264,7 @@ class WholeBodyController:
         c.task_kp[...], c.task_kd[...] = g.task_kp, g.task_kd
         c.contact_damping[...] = g.contact_damping
         c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
+        self._settled = False  # the swing task's weight is swing_weight's (solve)
         c.swing_height_weight[...] = g.swing_height_weight
         c.trunk_yaw_weight[...] = g.trunk_yaw_weight
         # The momentum task's weights while a rate is wanted and while none is (want_cmp).
@@ -369,9 +370,12 @@ class WholeBodyController:
             raise WbcError(f"the whole-body QP needs one or two stance feet, got {stance}")
         ws = self._last = self._ws[2 * n_feet - 2 + (swing is not None)]
         settled = swing is not None and swing.settled
-        self._constants.view.swing_weight[...] = (
-            self.gains.swing_height_weight if settled else self.gains.swing_weight
-        )
+        if settled != self._settled:  # a settled swing: the whole task at the height's weight
+            self._settled = settled
+            g = self.gains
+            self._constants.view.swing_weight[...] = (
+                g.swing_height_weight if settled else g.swing_weight
+            )
 
         # One Pinocchio pass: M, nle, joint Jacobians, the joint accelerations at dv = 0
         # (what the soles' classical accelerations read: the dJ v terms), and the

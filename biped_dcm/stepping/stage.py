@@ -195,7 +195,7 @@ class SteppingStage:
             return None
         u_nom, t_td_nom, liftoff = self._nominal
         candidates = self._candidates
-        if foot is not stance:  # the step after next starts from the foot too
+        if landed is not None:  # the step after next starts from the foot too
             candidates = [
                 (ds, b, None if sec is None else dataclasses.replace(sec, stance=foot))
                 for ds, b, sec in candidates
