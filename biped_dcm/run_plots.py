@@ -7,8 +7,8 @@ import numpy as np
 from biped_dcm.recording import COLORS
 from biped_dcm.run_log import COLUMNS
 
-#: Ticks between two asks whether the recorder should send (it sends every
-#: ``flush_every`` ticks, the channels filled first).
+#: Ticks between two asks whether the recorder should send (it sends about once a
+#: second of wall time, the channels filled first).
 RECORD_BLOCK = 100
 
 

@@ -471,3 +471,27 @@ def test_the_console_script_ends_at_once_with_everything_written(tmp_path):
         fast["steps"] == slow["steps"]
         and fast["metrics"]["dcm_error_max"] == slow["metrics"]["dcm_error_max"]
     )
+
+
+def test_sends_are_paced_in_wall_time_unless_a_tick_count_is_given(tmp_path):
+    """By default a send waits for ``flush_seconds`` of wall time since the last one; with
+    ``flush_every`` it comes every that many ticks, whatever the time. Every row reaches
+    the file at close either way."""
+    n = 300
+
+    def run(**pace) -> tuple[list[int], int]:
+        path = tmp_path / f"{len(list(tmp_path.iterdir()))}.rrd"
+        rec = Recorder(path, n, 0.001, **pace)
+        ch = rec.channel("plots/x", 1)
+        sent = []
+        for k in range(n):
+            ch[k] = k
+            if k % 100 == 99:
+                rec.maybe_flush(k + 1)
+                sent.append(rec.rows_sent)
+        rec.close(n)
+        return sent, len(timed(read_rrd(path)["/plots/x"]))
+
+    assert run(flush_seconds=0.0) == ([100, 200, 300], n)  # every ask is due
+    assert run(flush_seconds=1e9) == ([0, 0, 0], n)  # none due: all at close
+    assert run(flush_every=200, flush_seconds=0.0) == ([0, 200, 200], n)

@@ -5,9 +5,14 @@ The loop (and a backend) asks a :class:`Recorder` for a *channel*, a preallocate
 whatever rows are new with one ``send_columns`` call per channel (per body for
 transforms), so a tick costs a few array stores instead of ~25 us a log call; channels
 derived in blocks from rows kept elsewhere are filled first (:meth:`Recorder.add_filler`).
-The file sink is opened up front and sent to every ``flush_every`` ticks (Rerun's writer
-thread writes it while the run goes on; :meth:`Recorder.close` waits for all of it): an
-interrupted or failed run still leaves a readable recording of everything up to its end.
+The file sink is opened up front and sent to about once a second of wall time (or every
+``flush_every`` ticks, if asked; Rerun's writer thread writes it while the run goes on;
+:meth:`Recorder.close` waits for all of it): an interrupted or failed run still leaves a
+readable recording of everything up to its end, and a process killed outright one of
+everything up to its last send. A send costs much the same whatever its rows (Rerun's
+conversions, one per entity and column), so its pace is set in wall time: a send every
+2000 ticks made the point mass's ticks ~4 us (12 %) dearer and a 6 s robot walk ~15 ms
+longer.
 It writes a temporary file beside the ``.rrd`` and renames it at :meth:`Recorder.close`,
 so a reader (or a second run writing the same path) never sees part of a file.
 
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -57,19 +63,30 @@ class Recorder:
         path: the ``.rrd`` file to write.
         n_ticks: upper bound on the number of ticks of the run.
         dt: tick length [s].
-        flush_every: ticks between two sends to the file.
+        flush_every: ticks between two sends to the file; default: a send after
+            ``flush_seconds`` of wall time.
+        flush_seconds: wall time [s] between two sends when ``flush_every`` is not given.
     """
 
     enabled = True
 
-    def __init__(self, path: str | Path, n_ticks: int, dt: float, flush_every: int = 2000) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        n_ticks: int,
+        dt: float,
+        flush_every: int | None = None,
+        flush_seconds: float = 1.0,
+    ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # The file being written: renamed to ``path`` at close (see the module docstring).
         self.partial_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
         self.n_ticks = int(n_ticks)
         self.dt = float(dt)
-        self.flush_every = int(flush_every)
+        self.flush_every = None if flush_every is None else int(flush_every)
+        self.flush_seconds = float(flush_seconds)
+        self._sent_at = time.perf_counter()
         self._times = nanoseconds(np.arange(self.n_ticks) * self.dt)
         self._channels: list[Channel] = []
         self._fillers: list[Callable[[int], None]] = []
@@ -282,6 +299,11 @@ class Recorder:
         self._fillers.append(fill)
 
     # ------------------------------------------------------------------ writing
+    @property
+    def rows_sent(self) -> int:
+        """Ticks sent to the file so far (rows ``[0, rows_sent)`` of every channel)."""
+        return self._sent
+
     def flush(self, upto: int, wait: bool = True) -> None:
         """Send rows ``[sent, upto)`` of every channel and the new events; ``wait`` for
         them to be written to the file (else Rerun's writer thread writes them while the
@@ -312,6 +334,7 @@ class Recorder:
                         entity, indexes=[rr.TimeColumn(TIMELINE, duration=times)], columns=columns
                     )
             self._sent = upto
+        self._sent_at = time.perf_counter()
         if len(self._events) > self._events_sent:
             new = self._events[self._events_sent :]
             self.rec.send_columns(
@@ -323,8 +346,14 @@ class Recorder:
         self.rec.flush(timeout_sec=1e38 if wait else 0.0)
 
     def maybe_flush(self, tick: int) -> None:
-        """Flush when ``flush_every`` ticks have accumulated (call once a tick)."""
-        if tick - self._sent >= self.flush_every:
+        """Send rows up to ``tick`` when ``flush_every`` ticks have accumulated, or
+        (by default) ``flush_seconds`` have passed since the last send (call it as often
+        as every tick; the loop does every 100)."""
+        if self.flush_every is not None:
+            due = tick - self._sent >= self.flush_every
+        else:
+            due = tick > self._sent and time.perf_counter() - self._sent_at >= self.flush_seconds
+        if due:
             self.flush(tick, wait=False)
 
     def close(self, upto: int) -> None:
