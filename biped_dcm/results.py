@@ -214,7 +214,7 @@ def summarize(log: RunLog) -> dict[str, Any]:
         "steps": steps,
         "pushes": pushes,
         "metrics": metrics,
-        "robot": dataclasses.asdict(sc.robot) if log.backend == "mujoco" else None,
+        "robot": dataclasses.asdict(sc.robot_resolved) if log.backend == "mujoco" else None,
         "sensing": sensing_resolved(sc.sensing, dt) if log.backend == "mujoco" else None,
         "stepping": stepping_resolved(sc.stepping),
         "recovery": _recovery_resolved(sc.recovery, log.backend),

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from biped_dcm.controllers import CONTROLLER_KINDS
@@ -122,9 +122,12 @@ class RobotSpec:
             servos track the setpoint, a stabiliser realises the ZMP).
         cmp_strategy: where the controller wants a ZMP outside the support polygon, ask
             the whole-body QP for the angular momentum rate that puts the CMP there
-            (torque joint level only; :mod:`biped_dcm.robot.wbc`).
+            (torque joint level only; :mod:`biped_dcm.robot.wbc`). ``None`` (not given):
+            on with step adjustment, off without (:func:`robot_settings`).
         contact_weight: weight of the whole-body QP's task that holds the stance soles
-            still (torque joint level only; ``WbcGains.contact_weight``).
+            still (torque joint level only; ``WbcGains.contact_weight``). ``None`` (not
+            given): :data:`CONTACT_WEIGHT_STEPPING` with step adjustment, else
+            :data:`CONTACT_WEIGHT` (:func:`robot_settings`).
     """
 
     stance_width: float = 0.3
@@ -134,8 +137,26 @@ class RobotSpec:
     kd: float = 40.0
     multibody_offset: bool = True
     joint_level: str = "torque"
-    cmp_strategy: bool = False
-    contact_weight: float = 1000.0
+    cmp_strategy: bool | None = None
+    contact_weight: float | None = None
+
+
+#: The whole-body QP's stance-sole task weight without step adjustment, and with it.
+CONTACT_WEIGHT = 1000.0
+CONTACT_WEIGHT_STEPPING = 1.0e4
+
+
+def robot_settings(robot: RobotSpec, stepping_enabled: bool) -> RobotSpec:
+    """``robot`` with the keys left to their defaults resolved: with step adjustment on at
+    the torque joint level, the CMP strategy on and the contact task at
+    :data:`CONTACT_WEIGHT_STEPPING` (measured best for recovering by a step: docs/stepping.md);
+    otherwise off and :data:`CONTACT_WEIGHT`. A key the scenario gives is kept."""
+    stepping = stepping_enabled and robot.joint_level == "torque"
+    cmp_strategy = stepping if robot.cmp_strategy is None else robot.cmp_strategy
+    weight = robot.contact_weight
+    if weight is None:
+        weight = CONTACT_WEIGHT_STEPPING if stepping else CONTACT_WEIGHT
+    return replace(robot, cmp_strategy=cmp_strategy, contact_weight=weight)
 
 
 #: The robot's joint levels (``[robot] joint_level``).
@@ -204,9 +225,16 @@ class Scenario:
         new = ControllerSpec(kind, c.b, c.min_horizon, c.clamp_zmp, c.zmp_margin)
         return Scenario(**{**self.__dict__, "controller": new})
 
+    @property
+    def robot_resolved(self) -> RobotSpec:
+        """The ``[robot]`` settings the run uses (:func:`robot_settings`: the defaults that
+        follow ``[stepping] enabled`` filled in)."""
+        return robot_settings(self.robot, self.stepping.enabled)
+
     def resolved(self) -> dict[str, Any]:
         """Every setting with defaults filled in, JSON-serialisable."""
         d = asdict(self)
         d.pop("source")
+        d["robot"] = asdict(self.robot_resolved)
         d["expect"] = {"outcome": self.expect.outcome, **self.expect.thresholds}
         return d

@@ -301,8 +301,11 @@ def read_robot(
         kd=r.number("kd", defaults.kd, low=0.0, high=1e4),
         multibody_offset=r.boolean("multibody_offset", defaults.multibody_offset),
         joint_level=r.string("joint_level", defaults.joint_level, allowed=JOINT_LEVELS),
-        cmp_strategy=r.boolean("cmp_strategy", defaults.cmp_strategy),
-        contact_weight=r.number("contact_weight", defaults.contact_weight, low=1.0, high=1e6),
+        # Not given: None, the default that follows [stepping] (scenario_spec.robot_settings).
+        cmp_strategy=r.boolean("cmp_strategy", False) if "cmp_strategy" in r.given else None,
+        contact_weight=(
+            r.number("contact_weight", low=1.0, high=1e6) if "contact_weight" in r.given else None
+        ),
     )
     r.done()
     if robot.joint_level == "position":

@@ -28,7 +28,8 @@ other moments (1.4 and 1.7 s are 40 % and 70 % of the second step).
         [--set TABLE.KEY=VALUE ...] [--check-above N]
 
 ``--set`` changes a scenario key for every run (a TOML value, e.g. ``--set
-stepping.double_support_min=0.05 robot.cmp_strategy=true``), validated as a scenario
+stepping.double_support_min=0.2 robot.cmp_strategy=false``: two of step adjustment's
+options off), validated as a scenario
 file's would be. ``--check-above N`` runs, after the bisection, the N grid impulses
 above each first failure and lists those survived: the bisection takes the margin for
 an edge, and one run per grid step need not be monotone.
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument(
         "--set", nargs="+", default=[], metavar="TABLE.KEY=VALUE",
-        help="a scenario key for every run, its value in TOML (e.g. robot.cmp_strategy=true)",
+        help="a scenario key for every run, its value in TOML (e.g. robot.cmp_strategy=false)",
     )  # fmt: skip
     args = ap.parse_args(argv)
     if args.check_above < 0:

@@ -332,7 +332,8 @@ def test_a_setting_of_the_robots_tables_is_left_out_of_point_mass_scenarios(tmp_
     settings = ["robot.contact_weight=1e4", "robot.cmp_strategy=true", "robot.swing_clearance=0.06"]
     servo = load_scenario(position, settings, where_applicable=True)
     assert servo.overrides == ("robot.swing_clearance=0.06",)
-    assert servo.robot.contact_weight == 1000.0 and servo.robot.swing_clearance == 0.06
+    assert servo.robot.contact_weight is None and servo.robot.swing_clearance == 0.06
+    assert servo.robot_resolved.contact_weight == 1000.0 and not servo.robot_resolved.cmp_strategy
     torque = load_scenario(
         position, ['robot.joint_level="torque"', *settings], where_applicable=True
     )

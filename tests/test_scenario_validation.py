@@ -211,3 +211,34 @@ def test_results_json_is_strict(tmp_path):
         "b": [None, 1.0],
         "c": {"d": None},
     }
+
+
+def test_the_robots_step_adjustment_defaults_follow_stepping_enabled(tmp_path):
+    """Left out, ``robot.cmp_strategy`` and ``robot.contact_weight`` follow ``[stepping]
+    enabled`` at the torque joint level (on and 1e4 with it, off and 1000 without); at the
+    position joint level they stay off; a value the file gives is kept; a scenario whose
+    step adjustment is turned on in code (``dataclasses.replace``) gets them with it."""
+    import dataclasses
+
+    def robot(text: str):
+        path = tmp_path / "r.toml"
+        path.write_text(text)
+        return load_scenario(path)
+
+    plain = robot(ROBOT)
+    assert plain.robot.cmp_strategy is None and plain.robot.contact_weight is None
+    r = plain.robot_resolved
+    assert (r.cmp_strategy, r.contact_weight) == (False, 1000.0)
+    stepping = robot(_with(ROBOT, "stepping", "enabled = true"))
+    r = stepping.robot_resolved
+    assert (r.cmp_strategy, r.contact_weight) == (True, 1e4)
+    assert stepping.resolved()["robot"]["cmp_strategy"] is True
+    assert stepping.stepping.double_support_min == 0.05
+    turned = dataclasses.replace(plain, stepping=stepping.stepping)
+    assert turned.robot_resolved == r
+    given = _with(_with(ROBOT, "stepping", "enabled = true"), "robot", "cmp_strategy = false")
+    r = robot(_with(given, "robot", "contact_weight = 2000.0")).robot_resolved
+    assert (r.cmp_strategy, r.contact_weight) == (False, 2000.0)
+    servo = _with(_with(ROBOT, "stepping", "enabled = true"), "robot", 'joint_level = "position"')
+    r = robot(servo).robot_resolved
+    assert (r.cmp_strategy, r.contact_weight) == (False, 1000.0)

@@ -413,7 +413,7 @@ def test_the_point_mass_steps_out_of_a_push_its_ankle_cannot_catch(kind, horizon
 def test_a_2_Ns_push_shortens_no_double_support(angle):
     """``double_support_min``: the ankle catches a 2 N s push, nothing is decided, every
     step keeps the plan's double support (and footprints)."""
-    log, result = _lip_run("tracking", 2.0, angle, 1.4, True, extra="double_support_min = 0.05\n")
+    log, result = _lip_run("tracking", 2.0, angle, 1.4, True)  # the default, 0.05 s
     assert result["metrics"]["step_adjustment_max"] <= 0.02
     assert [s["double_support"] for s in result["steps"]] == [0.0, 0.2, 0.2, 0.2, 0.2]
     assert result["stepping"]["double_support_min"] == 0.05
@@ -424,10 +424,12 @@ def test_a_shorter_double_support_after_an_adapted_step_catches_a_larger_push():
     the plan's 0.2 s double support after the adapted touch-down and recovers with
     ``double_support_min = 0.05`` (measured margins 19.5 and 24.25 N s), the adapted
     step's double support 0.05 s and the plan's elsewhere until the next decision."""
-    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True)
+    off = "double_support_min = 0.2\n"  # the plan's: no shorter candidate
+    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True, extra=off)
     assert log.fell
-    assert result["stepping"]["double_support_min"] is None
-    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True, extra="double_support_min = 0.05\n")
+    assert result["stepping"]["double_support_min"] == 0.2
+    log, result = _lip_run("end_of_step", 20.0, 0.0, 1.4, True)  # the default, 0.05 s
+    assert result["stepping"]["double_support_min"] == 0.05
     assert not log.fell
     assert result["pushes"][0]["recovered_at"] is not None
     ds = [s["double_support"] for s in result["steps"]]
@@ -444,9 +446,9 @@ def test_a_push_the_plans_double_support_absorbs_keeps_it(angle, impulse, start)
     footprint (measured 30 to 112 mm) and at every decision the plan's 0.2 s double
     support costs less than ``double_support_min = 0.05``: the run keeps every double
     support and places the feet exactly where the run without the option does."""
-    log0, result0 = _lip_run("end_of_step", impulse, angle, start, True)
-    extra = "double_support_min = 0.05\n"
-    log, result = _lip_run("end_of_step", impulse, angle, start, True, extra=extra)
+    extra = "double_support_min = 0.2\n"  # the plan's: no shorter candidate
+    log0, result0 = _lip_run("end_of_step", impulse, angle, start, True, extra=extra)
+    log, result = _lip_run("end_of_step", impulse, angle, start, True)  # 0.05 s
     assert not log.fell
     assert result["metrics"]["step_adjustment_max"] > 0.02
     assert [s["double_support"] for s in result["steps"]] == [0.0, 0.2, 0.2, 0.2, 0.2]
@@ -458,8 +460,8 @@ def test_the_short_double_support_where_it_costs_less_moves_the_step_less():
     """End-of-step, 8 N s forward at 40 % of the second step: the short ramp is the
     cheaper decision, the adapted step gets it and moves less than with the plan's
     double support alone (measured 41.5 against 59.4 mm)."""
-    _, result0 = _lip_run("end_of_step", 8.0, 0.0, 1.4, True)
-    log, result = _lip_run("end_of_step", 8.0, 0.0, 1.4, True, extra="double_support_min = 0.05\n")
+    _, result0 = _lip_run("end_of_step", 8.0, 0.0, 1.4, True, extra="double_support_min = 0.2\n")
+    log, result = _lip_run("end_of_step", 8.0, 0.0, 1.4, True)  # the default, 0.05 s
     assert not log.fell
     assert [s["double_support"] for s in result["steps"]][:3] == [0.0, 0.2, 0.05]
     moved, moved0 = (r["metrics"]["step_adjustment_max"] for r in (result, result0))

@@ -1,6 +1,7 @@
 """Step adjustment on the robot: nothing moves without a push (the run is the same as
-without step adjustment), the soles' clearance is measured from MuJoCo's true state,
-and a push the fixed footprints cannot take is stepped out of, physically."""
+without step adjustment, under the same whole-body QP settings), the soles' clearance
+is measured from MuJoCo's true state, and a push the fixed footprints cannot take is
+stepped out of, physically."""
 
 from __future__ import annotations
 
@@ -28,11 +29,12 @@ double_support = 0.2
 kind = "tracking"
 [stepping]
 enabled = {enabled}
-"""
+{robot}"""
 
 
-def _run(enabled: bool, push: PushSpec | None = None):
-    sc = parse_scenario(tomllib.loads(WALK.format(enabled=str(enabled).lower())))
+def _run(enabled: bool, push: PushSpec | None = None, robot: str = ""):
+    text = WALK.format(enabled=str(enabled).lower(), robot=f"[robot]\n{robot}" if robot else "")
+    sc = parse_scenario(tomllib.loads(text))
     if push is not None:
         sc = dataclasses.replace(sc, pushes=(push,))
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
@@ -44,9 +46,13 @@ def plain():
     return _run(False)
 
 
-def test_without_a_push_nothing_moves_and_the_run_is_the_same(plain):
-    log_off, off = plain
+def test_without_a_push_nothing_moves_and_the_run_is_the_same():
+    """The adapter moves nothing without a push: the run with step adjustment is, bit for
+    bit, the run without it under the whole-body QP settings step adjustment defaults to
+    (the CMP strategy on, the contact task at 1e4)."""
+    log_off, off = _run(False, robot="cmp_strategy = true\ncontact_weight = 1e4\n")
     log_on, on = _run(True)
+    assert on["robot"]["cmp_strategy"] and on["robot"]["contact_weight"] == 1e4
     assert on["metrics"]["step_adjustment_max"] == 0.0
     assert on["metrics"]["stepping_solves"] == 0
     np.testing.assert_array_equal(log_on.dcm_measured[: log_on.ticks], log_off.dcm_measured)
@@ -104,23 +110,30 @@ def test_a_recovery_with_the_soles_overlapping_is_no_recovery():
     assert _recovery(err, series, RecoverySpec(sole_overlap=0.005), 0.001, 10, 20, n)[0] == 20
 
 
+OPTIONS_OFF = "[robot]\ncmp_strategy = false\ncontact_weight = 1000.0\n"
+
+
 @pytest.mark.parametrize(
     ("options", "start", "force_y"),
     [
+        ("double_support_min = 0.2\n" + OPTIONS_OFF, 1.7, 20.0),
+        (OPTIONS_OFF, 1.7, 20.0),
+        ("[robot]\ncontact_weight = 1000.0\n", 1.4, -20.0),
         ("", 1.7, 20.0),
-        ("double_support_min = 0.05\n", 1.7, 20.0),
-        ("double_support_min = 0.05\n[robot]\ncmp_strategy = true\n", 1.4, -20.0),
     ],
-    ids=["defaults", "double_support_min", "both_options"],
+    ids=["options_off", "double_support_min", "both_options", "defaults"],
 )
 def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, start, force_y):
     """The cases that come nearest on the robot (measured over both controllers, four
-    directions, 40 % and 70 % of the second step), all end-of-step: at the defaults
-    towards the stance side at 70 % (at most 4.4 mm over the 16); with
-    ``double_support_min = 0.05`` the same push (4.4 mm; 97-99 mm when the short double
-    support was given to every decided step, not only where it costs less); with the
-    CMP strategy as well, towards the swing side at 40 % (11.2 mm)."""
-    text = WALK.format(enabled="true").replace('kind = "tracking"', 'kind = "end_of_step"')
+    directions, 40 % and 70 % of the second step), all end-of-step: with step
+    adjustment's options off (``double_support_min`` the plan's 0.2 s, no CMP strategy,
+    ``contact_weight`` 1000) towards the stance side at 70 % (at most 4.6 mm over the 16);
+    with ``double_support_min = 0.05`` alone the same push (4.6 mm; 97-99 mm when the
+    short double support was given to every decided step, not only where it costs less);
+    with the CMP strategy as well, towards the swing side at 40 % (8.5 mm); at the
+    defaults (both and the contact task at 1e4) towards the stance side at 70 % (14.8 mm)."""
+    text = WALK.format(enabled="true", robot="")
+    text = text.replace('kind = "tracking"', 'kind = "end_of_step"')
     sc = parse_scenario(tomllib.loads(text + options))
     sc = dataclasses.replace(sc, pushes=(PushSpec(start, 0.1, (0.0, force_y)),))
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt))
@@ -131,10 +144,11 @@ def test_a_2_Ns_push_moves_no_footprint_more_than_20_mm_on_the_robot(options, st
 
 
 def test_the_cmp_strategy_catches_a_backward_push_the_ankle_and_the_step_cannot():
-    """Tracking, 10 N s backward at 40 % of the second step, stepping on (the margin
-    table's setting): with the CoP already at the heel, the run is lost without the CMP
-    strategy (measured margin 9.5 N s) and recovered physically with it (23.0 N s): the
-    feet held, the DCM back."""
+    """Tracking, 10 N s backward at 40 % of the second step, stepping on with its other
+    options off (``double_support_min`` the plan's 0.2 s, ``contact_weight`` 1000): with
+    the CoP already at the heel, the run is lost without the CMP strategy (measured
+    margin 9.5 N s) and recovered physically with it (18.0 N s): the feet held, the DCM
+    back."""
     from pathlib import Path
 
     from biped_dcm.scenario import load_scenario
@@ -144,12 +158,13 @@ def test_the_cmp_strategy_catches_a_backward_push_the_ankle_and_the_step_cannot(
     )
     sc = dataclasses.replace(
         base,
-        stepping=dataclasses.replace(base.stepping, enabled=True),
+        stepping=dataclasses.replace(base.stepping, enabled=True, double_support_min=0.2),
         pushes=(PushSpec(1.4, 0.1, (-100.0, 0.0)),),
     )
     results = {}
     for cmp_ in (False, True):
-        run = dataclasses.replace(sc, robot=dataclasses.replace(sc.robot, cmp_strategy=cmp_))
+        robot = dataclasses.replace(sc.robot, cmp_strategy=cmp_, contact_weight=1000.0)
+        run = dataclasses.replace(sc, robot=robot)
         log = run_scenario(run, NullRecorder(n_ticks_for(run), run.sim.dt))
         results[cmp_] = (log, evaluate(summarize(log), log))
     log, result = results[False]

@@ -123,7 +123,7 @@ class MujocoBackend:
         self.plan = plan
         self.dt = scenario.sim.dt
         self.omega = plan.omega
-        rs = scenario.robot
+        rs = scenario.robot_resolved  # the defaults that follow [stepping] filled in
         self.robot = robot_model()
         self.sim = MujocoSim(scenario)
         self.model, self.data = m, d = self.sim.model, self.sim.data

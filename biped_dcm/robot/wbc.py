@@ -36,20 +36,20 @@ Because the CoP is a hard equality and the contact forces are unilateral and ins
 friction cones, the ZMP the feet are asked for is always one they can realise: the
 command must already lie inside the support polygon (the loop clamps it).
 
-The CMP strategy (``[robot] cmp_strategy``, off by default): where the DCM controller
-wanted a ZMP outside the support polygon, the feet realise the clamped one and the rest
-is asked of the body's angular momentum. On the LIP the COM obeys the centroidal moment
-pivot, CMP = CoP + (dL_y, -dL_x) / F_z (L the centroidal angular momentum), so with r
-the wanted ZMP less the clamped one the wanted rate is dL/dt = F_z (-r_y, r_x, 0),
-capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's weight. A task
-``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L = :data:`CMP_WEIGHT`; while
-nothing is wanted it holds dL/dt = 0 at the lighter :data:`CMP_IDLE_WEIGHT`) asks for
-it, and the multibody offset below then shifts the CoP by the dL/dt not wanted: the
-filtered rate less the part of the wanted one it delivers (its share along the wanted
-rate, between none and all of it), so that a rate the body does not deliver is not asked
-of the CoP instead. The CoP still stays inside the support polygon; only the CMP may
-leave it, by leaning or swinging the body, for as long as the posture and trunk tasks
-let it.
+The CMP strategy (``[robot] cmp_strategy``, by default on with step adjustment only):
+where the DCM controller wanted a ZMP outside the support polygon, the feet realise the
+clamped one and the rest is asked of the body's angular momentum. On the LIP the COM
+obeys the centroidal moment pivot, CMP = CoP + (dL_y, -dL_x) / F_z (L the centroidal
+angular momentum), so with r the wanted ZMP less the clamped one the wanted rate is
+dL/dt = F_z (-r_y, r_x, 0), capped in magnitude (:data:`CMP_LDOT_MAX`), F_z the robot's
+weight. A task ``w_L || (A_g dv + dA_g v)_angular - dL_wanted ||^2`` (w_L =
+:data:`CMP_WEIGHT`; while nothing is wanted it holds dL/dt = 0 at the lighter
+:data:`CMP_IDLE_WEIGHT`) asks for it, and the multibody offset below then shifts the CoP
+by the dL/dt not wanted: the filtered rate less the part of the wanted one it delivers
+(its share along the wanted rate, between none and all of it), so that a rate the body
+does not deliver is not asked of the CoP instead. The CoP still stays inside the support
+polygon; only the CMP may leave it, by leaning or swinging the body, for as long as the
+posture and trunk tasks let it.
 
 Solving it (:mod:`biped_dcm.robot.qp_kernels`, compiled): the QP is assembled from the
 Pinocchio quantities and solved by a dual active-set iteration (Goldfarb-Idnani, each
@@ -83,7 +83,7 @@ from biped_dcm.robot.wbc_workspace import (  # WbcSolution: importable from here
     pinocchio_arrays,
     quadprog_fallback,
 )
-from biped_dcm.scenario_spec import RobotSpec
+from biped_dcm.scenario_spec import CONTACT_WEIGHT, RobotSpec
 
 FORCE_SCALE = kern.FORCE_SCALE  # [N] unit of the force unknowns inside the QP
 _warm = False  # the kernels are loaded (qp_kernels.warm_up) once per process
@@ -110,7 +110,7 @@ class WbcGains:
         joint_weight: weight of the 12 joint rows.
         force_weight: regularisation of the corner forces [1/N^2].
         contact_weight: w_c, weight of the stance soles' zero-acceleration task (the
-            scenario key ``robot.contact_weight``'s).
+            scenario key ``robot.contact_weight``'s default without step adjustment).
         contact_damping: k_c, sole velocity feedback in that task [1/s].
         trunk_weight: weight of the trunk-upright task (world frame), roll and pitch.
         trunk_yaw_weight: its weight about the world vertical: low, so that the trunk
@@ -131,7 +131,7 @@ class WbcGains:
     base_weight: float = 1.0
     joint_weight: float = 1.0
     force_weight: float = 1e-5
-    contact_weight: float = RobotSpec.contact_weight
+    contact_weight: float = CONTACT_WEIGHT
     trunk_weight: float = 10.0
     trunk_yaw_weight: float = 0.1
     swing_weight: float = 100.0

@@ -58,7 +58,8 @@ class SteppingSpec:
         double_support_min: a shorter double support [s] the adapter may give the
             step after a touch-down it decides (the weight moves onto the adapted
             footprint that much sooner), where that decision costs less than with the
-            plan's; ``None`` (the default): always the plan's.
+            plan's (default 0.05 s: measured best on both backends, docs/stepping.md); one
+            as long as the plan's double support or longer: always the plan's.
     """
 
     enabled: bool = False
@@ -78,7 +79,7 @@ class SteppingSpec:
     horizon: int = 2
     weight_step_next: float = 1.0
     weight_offset_next: float = 10.0
-    double_support_min: float | None = None
+    double_support_min: float = 0.05
 
     def period_ticks(self, dt: float) -> int:
         """``period`` in whole ticks of ``dt`` [s]."""
@@ -131,10 +132,9 @@ def parse_stepping(reader, dt: float) -> SteppingSpec:
         raise reader.fail(
             "horizon", f"must be the integer 1 or 2 (steps decided ahead; got {show(horizon)})"
         )
-    if "double_support_min" in reader.given:
-        values["double_support_min"] = reader.number(
-            "double_support_min", 0.0, low=0.0, high=10.0, unit="s"
-        )
+    values["double_support_min"] = reader.number(
+        "double_support_min", d.double_support_min, low=0.0, high=10.0, unit="s"
+    )
     reader.done()
     if values["width_max"] < values["width_min"]:
         key = "width_max" if "width_max" in reader.given else "width_min"
