@@ -229,3 +229,35 @@ def test_the_cmp_strategy_leaves_a_walk_without_pushes_on_its_plan():
     assert result["metrics"]["dcm_error_rms"] < 0.010, result["metrics"]["dcm_error_rms"]
     assert result["passed"], result.get("checks")
     assert CMP_IDLE_WEIGHT in weights and weights <= {CMP_IDLE_WEIGHT, CMP_WEIGHT}
+
+
+def test_with_step_adjustment_on_an_unpushed_fast_walk_asks_for_no_momentum_and_moves_nothing():
+    """The fast walk under tracking (T = 0.6 s, no pushes) with step adjustment on, so the
+    CMP strategy on: the controller wants ZMPs outside the soles on a third of the ticks,
+    but its DCM stays on the plan, so the strategy asks for no angular momentum
+    (``CMP_DCM_GATE``), nothing is decided and no footprint moves (without the gate: 45
+    decisions, a footprint moved 18.7 mm, 7.5 mm RMS DCM error; measured 5.8 with it)."""
+    from pathlib import Path
+
+    from biped_dcm.robot.wbc import CMP_WEIGHT
+    from biped_dcm.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "scenarios/walk_fast_tracking.toml"
+    sc = load_scenario(path, ["stepping.enabled=true"])
+    backend = make_backend(sc, build_plan(sc))
+    assert backend.wbc.gains.momentum_weight == CMP_WEIGHT  # the strategy is on
+    asked = []
+    want = backend.wbc.want_cmp
+
+    def watched(offset):
+        asked.append(offset is not None)
+        return want(offset)
+
+    backend.wbc.want_cmp = watched
+    log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
+    result = evaluate(summarize(log), log)
+    assert result["passed"], result.get("checks")
+    assert int(log.saturated[: log.ticks].sum()) > log.ticks // 4  # ZMPs wanted outside
+    assert asked and not any(asked)
+    assert result["metrics"]["stepping_solves"] == 0
+    assert result["metrics"]["step_adjustment_max"] == 0.0

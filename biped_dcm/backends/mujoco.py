@@ -31,6 +31,7 @@ in stance and a ZMP law of its own, neither judged nor timed.
 
 from __future__ import annotations
 
+import math
 import time
 
 import mujoco
@@ -105,6 +106,16 @@ DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 #: that the IK's error ends the run. The joint level tracks the setpoint to millimetres
 #: anyway: the run is judged on what the robot then does, not on the IK's last digits.
 IK_ACCEPT = (1e-3, 1e-2)  # [m], [rad]
+
+
+#: The CMP strategy asks for angular momentum only while the estimated DCM is at least this
+#: far from the plan's [m]: a push, not the ZMP the controller wants outside the soles in
+#: a walk on its plan (the fast walk under tracking wants ZMPs 75-177 mm outside them on
+#: 30 % of its ticks; its DCM stays within 10.3 mm of the plan). Without the gate that
+#: walk, with step adjustment on, followed its plan at 7.5 mm RMS and moved a footprint
+#: 18.7 mm (5.8 mm and none with it); the robot's 16 stepping margins 268.5 -> 266.5 N s
+#: with it (261 at 30 mm, 3 below goal).
+CMP_DCM_GATE = 0.02
 
 
 class MujocoBackend:
@@ -334,6 +345,10 @@ class MujocoBackend:
 
         if self._cmp:
             wanted = self._wanted if judged else None
+            if wanted is not None:
+                e = est.dcm - self.plan.dcm(self.t)
+                if math.hypot(e[0], e[1]) < CMP_DCM_GATE:
+                    wanted = None  # on its plan: nothing to catch
             self.wbc.want_cmp(None if wanted is None else wanted - zmp)
         u = self.joint_level.command(est, q_ref, v_ref, support.stance, zmp, tgt.swing)
         c2 = time.perf_counter()
