@@ -12,6 +12,10 @@ QP's solves of the last run were solved (on last tick's active set, by the activ
 iteration, by the fallback solver). Figures only; it checks
 nothing and writes nothing that outlives it.
 
+Beside it, for scale, one bare ``mj_step`` from each of the walk's own states (MuJoCo's
+state after every tick of one more run, replayed with ``mj_setState``, its own time
+subtracted): what the physics of the motion the loop steps costs.
+
 Timed: the tick loop of :func:`biped_dcm.loop.run_scenario` (``RunLog.wall_time``), not
 the set-up before it (model loading, the initial weight shift) nor the recording's final
 flush after it; both are printed separately.
@@ -181,6 +185,46 @@ def bare_mujoco(n_steps: int, dt: float) -> float:
     return wall
 
 
+def replayed_mujoco(scenario, repetitions: int) -> float | None:
+    """Median wall time [s] of one bare ``mj_step`` from each of the walk's own states
+    (MuJoCo's integration state after every tick of one run, replayed with
+    ``mj_setState``, whose own time is subtracted): the physics of the motion the loop
+    steps; None on the point mass."""
+    if scenario.backend != "mujoco":
+        return None
+    import mujoco
+    import numpy as np
+
+    from biped_dcm.loop import build_plan, make_backend, n_ticks_for, run_scenario
+    from biped_dcm.recording import NullRecorder
+
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    backend = make_backend(scenario, build_plan(scenario))
+    model, data = backend.sim.model, backend.sim.data
+    states = []
+
+    def keep(log, _backend):
+        state = np.empty(mujoco.mj_stateSize(model, kind))
+        mujoco.mj_getState(model, data, state, kind)
+        states.append(state)
+
+    run_scenario(scenario, NullRecorder(n_ticks_for(scenario), scenario.sim.dt),
+                 backend=backend, stop_when=keep)  # fmt: skip
+    replay = mujoco.MjData(model)
+    walls = []
+    for _ in range(repetitions):
+        t0 = time.perf_counter()
+        for state in states:
+            mujoco.mj_setState(model, replay, state, kind)
+        t1 = time.perf_counter()
+        for state in states:
+            mujoco.mj_setState(model, replay, state, kind)
+            mujoco.mj_step(model, replay)
+        t2 = time.perf_counter()
+        walls.append(((t2 - t1) - (t1 - t0)) / len(states))
+    return statistics.median(walls)
+
+
 def run_loop(scenario, record: bool, folder: str, rep: int) -> tuple:
     """One closed-loop run: (RunLog, set-up + close time [s] outside the tick loop, the
     whole-body QP's solves by how they were solved (:func:`qp_counts`))."""
@@ -244,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
             for k in STAGES:
                 stages[k].append(log.time_per_tick_us[k])
             bare_walls.append(bare_mujoco(ticks, dt))
+        replayed = replayed_mujoco(scenario, args.repetitions)
         cold = [startup(args.scenario, record, folder, phases=False) for _ in range(3)]
         broken = [startup(args.scenario, record, folder, phases=True) for _ in range(3)]
         whole = [whole_run(args.scenario, record, folder) for _ in range(3)]
@@ -270,6 +315,11 @@ def main(argv: list[str] | None = None) -> int:
         "holding it, so that it keeps its foot contacts; the loop steps it walking, on "
         "torque motors)"
     )
+    if replayed is not None:
+        print(
+            f"mj_step replayed from the walk's own states: {1e6 * replayed:.1f} us a step "
+            f"(loop / replayed: {loop_tick / (1e6 * replayed):.1f})"
+        )
     print(
         f"outside the tick loop, in this process (set-up, weight shift, final flush; "
         f"imports and kernels already loaded): {statistics.median(outside):.2f} s"
