@@ -3,14 +3,14 @@
 Runs one walking scenario (default ``scenarios/walk_section4_tracking.toml``: 1 kHz, IK
 every tick, the DCM tracking controller, ZMP realisation by the whole-body QP, recording
 on, into a temporary ``.rrd``) several times, and, in the same process and run, bare
-``mj_step`` of the same MuJoCo scene for the same number of ticks: the robot standing on
-the MJCF's own position servos at its ``stand`` keyframe (its feet in contact, as in the
-walk). Prints, for each, the median wall time over the repetitions, the real-time factor
-and the ratio loop / bare, and the share of a loop tick spent in each stage (the medians
-of the loop's own stage clocks, :data:`biped_dcm.loop.STAGES`), and how the whole-body
-QP's solves of the last run were solved (on last tick's active set, by the active-set
-iteration, by the fallback solver). Figures only; it checks
-nothing and writes nothing that outlives it.
+``mj_step`` of the same MuJoCo scene (:data:`BARE_FACTOR` times as many ticks, timed per
+tick): the robot standing on the MJCF's own position servos at its ``stand`` keyframe
+(its feet in contact, as in the walk). Prints, for each, the median wall time over the
+repetitions, the real-time factor and the ratio loop / bare, and the share of a loop
+tick spent in each stage (the medians of the loop's own stage clocks,
+:data:`biped_dcm.loop.STAGES`), and how the whole-body QP's solves of the last run were
+solved (on last tick's active set, by the active-set iteration, by the fallback solver).
+Figures only; it checks nothing and writes nothing that outlives it.
 
 Beside it, for scale, one bare ``mj_step`` from each of the walk's own states (MuJoCo's
 state after every tick of one more run, replayed with ``mj_setState``, its own time
@@ -58,6 +58,10 @@ STEPPING_SCENARIOS = tuple(
     Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
     for name in ("lip_stepping_push_forward_tracking", "push_stepping_forward_tracking")
 )
+#: Bare stepping runs this many times the loop's ticks per repetition (~0.6 s on the
+#: robot, about the loop's own wall time), so that both sample the shared machine over a
+#: similar stretch: 6000 bare steps take ~60 ms, and their time varied by 25 % between runs.
+BARE_FACTOR = 10
 STAGE_LABELS = {
     "measure": "measure (support phase, judging)",
     "estimate": "state estimator (sensors -> DCM)",
@@ -212,16 +216,19 @@ def replayed_mujoco(scenario, repetitions: int) -> float | None:
                  backend=backend, stop_when=keep)  # fmt: skip
     replay = mujoco.MjData(model)
     walls = []
+    passes = range(BARE_FACTOR)  # as for bare stepping: a stretch like the loop's
     for _ in range(repetitions):
         t0 = time.perf_counter()
-        for state in states:
-            mujoco.mj_setState(model, replay, state, kind)
+        for _ in passes:
+            for state in states:
+                mujoco.mj_setState(model, replay, state, kind)
         t1 = time.perf_counter()
-        for state in states:
-            mujoco.mj_setState(model, replay, state, kind)
-            mujoco.mj_step(model, replay)
+        for _ in passes:
+            for state in states:
+                mujoco.mj_setState(model, replay, state, kind)
+                mujoco.mj_step(model, replay)
         t2 = time.perf_counter()
-        walls.append(((t2 - t1) - (t1 - t0)) / len(states))
+        walls.append(((t2 - t1) - (t1 - t0)) / (BARE_FACTOR * len(states)))
     return statistics.median(walls)
 
 
@@ -287,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
             outside.append(rest)
             for k in STAGES:
                 stages[k].append(log.time_per_tick_us[k])
-            bare_walls.append(bare_mujoco(ticks, dt))
+            bare_walls.append(bare_mujoco(BARE_FACTOR * ticks, dt) / BARE_FACTOR)
         replayed = replayed_mujoco(scenario, args.repetitions)
         cold = [startup(args.scenario, record, folder, phases=False) for _ in range(3)]
         broken = [startup(args.scenario, record, folder, phases=True) for _ in range(3)]
