@@ -324,8 +324,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     if replayed is not None:
         print(
-            f"mj_step replayed from the walk's own states: {1e6 * replayed:.1f} us a step "
-            f"(loop / replayed: {loop_tick / (1e6 * replayed):.1f})"
+            f"for scale, mj_step replayed from the walk's own states: {1e6 * replayed:.1f} us "
+            "a step (noisier than the bare figure: a difference of two timings)"
         )
     print(
         f"outside the tick loop, in this process (set-up, weight shift, final flush; "
