@@ -34,6 +34,9 @@ class RunPlots:
         )
         self.push = rec.channel("plots/push", 2, names=["fx", "fy"])
         self.dcm_err = rec.channel("plots/dcm_error", 1, names=["|DCM error|"])
+        # How far outside the support the controller wanted the ZMP (0 inside): what the
+        # clamp took off, which step adjustment and the CMP strategy answer.
+        self.clamped = rec.channel("plots/zmp_clamped", 1, names=["|wanted - command|"])
         self.p_dcm_planned = rec.channel(
             "world/dcm/planned", 3, "points3d", every=10, radius=0.012, color=COLORS["planned"]
         )
@@ -76,6 +79,8 @@ class RunPlots:
         self.push[lo:upto] = tb[:, c["push_force"]]
         err = tb[:, c["dcm_true"]] - dcm_p  # what the run is judged on: the true DCM's
         self.dcm_err[lo:upto, 0] = np.hypot(err[:, 0], err[:, 1])
+        cut = tb[:, c["zmp_wanted"]] - tb[:, c["zmp_command"]]
+        self.clamped[lo:upto, 0] = np.hypot(cut[:, 0], cut[:, 1])
         first = lo + (-lo) % 10
         if first < upto:
             rows = slice(first, upto, 10)

@@ -293,6 +293,28 @@ def test_zmp_plot_splits_per_axis_with_distinct_colours(fig10):
         assert len(set(static_value(rows[entity], "SeriesLines:colors"))) == 2
 
 
+def test_the_clamp_plot_is_nonzero_exactly_on_the_saturated_ticks(tmp_path):
+    """plots/zmp_clamped: how far outside the support the controller wanted the ZMP, one
+    row a tick, zero but on the ticks the run counts as saturated (the point mass's 18 N s
+    push, which its ankle cannot take), and there the distance between the two ZMPs."""
+    from biped_dcm.loop import n_ticks_for, run_scenario
+    from biped_dcm.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / "lip_stepping_push_forward_tracking.toml")
+    rrd = tmp_path / "clamp.rrd"
+    rec = Recorder(rrd, n_ticks_for(sc), sc.sim.dt)
+    log = run_scenario(sc, rec)
+    values = np.array(
+        [row["Scalars:scalars"][0] for row in timed(read_rrd(rrd)["/plots/zmp_clamped"])]
+    )
+    assert len(values) == log.ticks and np.all(values >= 0.0)
+    saturated = log.saturated[: log.ticks]
+    assert saturated.sum() > 100
+    np.testing.assert_array_equal(values > 0.0, saturated)
+    cut = log.zmp_wanted[: log.ticks] - log.zmp_command[: log.ticks]
+    np.testing.assert_allclose(values, np.hypot(cut[:, 0], cut[:, 1]), rtol=1e-12, atol=0)
+
+
 def test_push_arrow_is_drawn_only_while_the_push_acts(fig10):
     """world/push has an arrow at 0.40 <= t < 0.50 s (the push window) and none elsewhere."""
     rows, _, _ = fig10

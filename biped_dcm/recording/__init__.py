@@ -27,6 +27,8 @@ Entity layout (``world`` is z up, x forward, metres):
     plots/dcm_x, plots/dcm_y     planned vs measured DCM per axis
     plots/zmp/x, plots/zmp/y     planned vs commanded ZMP vs CoP per axis
     plots/push, plots/dcm_error  push force, |DCM error|
+    plots/zmp_clamped            |wanted - commanded ZMP|: how far outside the support the
+                                 controller wanted it (0 when the clamp took nothing off)
     plots/joints/angle|torque    12 series each, named after the joints (MuJoCo)
     plots/contact/...            vertical contact force per foot (MuJoCo)
     plots/com                    measured COM (MuJoCo)

@@ -107,7 +107,13 @@ def standard_blueprint(
     ]
     push_and_error = rrb.Horizontal(
         ts("Push force [N]", "plots/push", "RightTop"),
-        ts("|DCM error| [m]", "plots/dcm_error", "RightTop"),
+        # Behind the DCM error, how far outside the support the controller wanted the
+        # ZMP (what the clamp took off: what step adjustment and the CMP strategy answer).
+        rrb.Tabs(
+            ts("|DCM error| [m]", "plots/dcm_error", "RightTop"),
+            ts("ZMP clamp [m]", "plots/zmp_clamped", "RightTop"),
+            active_tab=0,
+        ),
     )
     log = [
         rrb.TextLogView(name="Events", origin="events"),

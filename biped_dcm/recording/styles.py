@@ -52,6 +52,7 @@ PLOT_STYLES: dict[str, dict] = {
     },
     "plots/push": {"colors": [COLORS["push"], COLORS["push_y"]]},
     "plots/dcm_error": {"colors": [COLORS["measured"]]},
+    "plots/zmp_clamped": {"colors": [COLORS["zmp"]]},
     # The state estimate against MuJoCo's truth: the truth thick and grey, the estimate
     # thin on top of it; MuJoCo's contacts pale beside the sensed ones.
     **{
