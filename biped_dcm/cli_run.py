@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -248,11 +249,43 @@ def print_summary(r: dict[str, Any], json_dest: str | None, rrd: str | None) -> 
             f"peak DCM error {mm(p['dcm_error_peak'])}, {rec}",
             file=out,
         )
+    if r["stepping"]["enabled"]:
+        print_steps(r, out)
     for f in r["failures"]:
         print(f"  expectation failed: {f}", file=out)
     where = [x for x in (json_dest if json_dest != "-" else None, rrd) if x]
     if where:
         print("  wrote " + ", ".join(where), file=out)
+
+
+def print_steps(r: dict[str, Any], out) -> None:
+    """The step adjustment's line and, per step it moved or re-timed, where and how."""
+    m = r["metrics"]
+    changes = []
+    planned_start = 0.0
+    for s in r["steps"]:
+        (x0, y0), (x1, y1) = s["footprint"], s["footprint_adapted"]
+        shift = math.hypot(x1 - x0, y1 - y0)
+        longer = (s["t_end"] - s["t_start"]) - (s["t_end_planned"] - planned_start)
+        planned_start = s["t_end_planned"]
+        what = []
+        if shift >= 5e-4:
+            what.append(f"footprint {mm(shift)} off, at ({x1:.3f}, {y1:.3f}) m")
+        if abs(longer) >= 5e-4:
+            what.append(f"{1e3 * abs(longer):.0f} ms {'longer' if longer > 0 else 'shorter'}")
+        if what:
+            changes.append(f"step {s['index']}: " + ", ".join(what))
+    print(
+        f"  step adjustment: {m['stepping_solves']} decisions"
+        + (
+            f", a footprint moved {mm(m['step_adjustment_max'])} at most"
+            if changes
+            else "; nothing moved"
+        ),
+        file=out,
+    )
+    for line in changes:
+        print(f"    {line}", file=out)
 
 
 def note_first_compile(backend: str) -> None:

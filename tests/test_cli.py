@@ -383,3 +383,37 @@ def test_a_bad_check_set_exits_2_before_anything_runs(tmp_path, capsys, setting,
         assert word in captured.err, (setting, captured.err)
     assert "scenarios passed" not in captured.out
     assert not any(out.glob("*.json"))
+
+
+def test_the_run_summary_names_the_steps_that_step_adjustment_changed():
+    """``run``'s summary with step adjustment on: one line of decisions, then one per
+    step whose footprint moved or whose duration changed (from the results' planned
+    and adapted figures); nothing else listed."""
+    import io
+
+    from biped_dcm.cli_run import print_steps
+
+    def step(i, planned, adapted, t_start, t_end, t_end_planned):
+        return {"index": i, "footprint": planned, "footprint_adapted": adapted,
+                "t_start": t_start, "t_end": t_end, "t_end_planned": t_end_planned}  # fmt: skip
+
+    r = {
+        "metrics": {"stepping_solves": 3, "step_adjustment_max": 0.05},
+        "steps": [
+            step(0, [0.0, 0.0], [0.0, 0.0], 0.0, 1.0, 1.0),
+            step(1, [0.3, 0.3], [0.3, 0.3], 1.0, 1.9, 2.0),  # 100 ms shorter
+            step(2, [0.6, 0.0], [0.63, 0.04], 1.9, 2.9, 3.0),  # moved 50 mm
+            step(3, [0.9, 0.3], [0.9, 0.3], 2.9, 3.9, 4.0),  # shifted, not changed
+        ],
+    }
+    out = io.StringIO()
+    print_steps(r, out)
+    assert out.getvalue().splitlines() == [
+        "  step adjustment: 3 decisions, a footprint moved 50.00 mm at most",
+        "    step 1: 100 ms shorter",
+        "    step 2: footprint 50.00 mm off, at (0.630, 0.040) m",
+    ]
+    r["steps"] = r["steps"][:1]
+    out = io.StringIO()
+    print_steps(r, out)
+    assert out.getvalue() == "  step adjustment: 3 decisions; nothing moved\n"
