@@ -114,7 +114,8 @@ IK_ACCEPT = (1e-3, 1e-2)  # [m], [rad]
 #: 30 % of its ticks; its DCM stays within 10.3 mm of the plan). Without the gate that
 #: walk, with step adjustment on, followed its plan at 7.5 mm RMS and moved a footprint
 #: 18.7 mm (5.8 mm and none with it); the robot's 16 stepping margins 268.5 -> 266.5 N s
-#: with it (261 at 30 mm, 3 below goal).
+#: with it (261 at 30 mm, 3 below goal; 272.5 at 15 mm, but then the strategy acted on 6
+#: and 44 ticks of the unpushed fast walk and heavily sensed walk, none at 20 mm).
 CMP_DCM_GATE = 0.02
 
 
