@@ -231,18 +231,26 @@ def test_the_cmp_strategy_leaves_a_walk_without_pushes_on_its_plan():
     assert CMP_IDLE_WEIGHT in weights and weights <= {CMP_IDLE_WEIGHT, CMP_WEIGHT}
 
 
-def test_with_step_adjustment_on_an_unpushed_fast_walk_asks_for_no_momentum_and_moves_nothing():
-    """The fast walk under tracking (T = 0.6 s, no pushes) with step adjustment on, so the
-    CMP strategy on: the controller wants ZMPs outside the soles on a third of the ticks,
-    but its DCM stays on the plan, so the strategy asks for no angular momentum
-    (``CMP_DCM_GATE``), nothing is decided and no footprint moves (without the gate: 45
-    decisions, a footprint moved 18.7 mm, 7.5 mm RMS DCM error; measured 5.8 with it)."""
+@pytest.mark.parametrize(
+    ("name", "saturated_share"),
+    [("walk_fast_tracking", 0.25), ("walk_section4_end_of_step_heavy_sensing", 0.0)],
+)
+def test_with_step_adjustment_on_an_unpushed_walk_asks_for_no_momentum_and_moves_nothing(
+    name, saturated_share
+):
+    """Unpushed walks with step adjustment on, so the CMP strategy on: the fast walk under
+    tracking (T = 0.6 s), whose controller wants ZMPs outside the soles on a third of the
+    ticks, and the section-4 walk under end-of-step with three times the sensor noise.
+    Their DCM stays on the plan, so the strategy asks for no angular momentum
+    (``CMP_DCM_GATE``), nothing is decided and no footprint moves (the fast walk without
+    the gate: 45 decisions, a footprint moved 18.7 mm, 7.5 mm RMS DCM error, 5.8 with
+    it; with a 15 mm gate the strategy acted on 6 and 44 of their ticks)."""
     from pathlib import Path
 
     from biped_dcm.robot.wbc import CMP_WEIGHT
     from biped_dcm.scenario import load_scenario
 
-    path = Path(__file__).resolve().parents[1] / "scenarios/walk_fast_tracking.toml"
+    path = Path(__file__).resolve().parents[1] / f"scenarios/{name}.toml"
     sc = load_scenario(path, ["stepping.enabled=true"])
     backend = make_backend(sc, build_plan(sc))
     assert backend.wbc.gains.momentum_weight == CMP_WEIGHT  # the strategy is on
@@ -257,7 +265,7 @@ def test_with_step_adjustment_on_an_unpushed_fast_walk_asks_for_no_momentum_and_
     log = run_scenario(sc, NullRecorder(n_ticks_for(sc), sc.sim.dt), backend=backend)
     result = evaluate(summarize(log), log)
     assert result["passed"], result.get("checks")
-    assert int(log.saturated[: log.ticks].sum()) > log.ticks // 4  # ZMPs wanted outside
+    assert int(log.saturated[: log.ticks].sum()) >= saturated_share * log.ticks
     assert asked and not any(asked)
     assert result["metrics"]["stepping_solves"] == 0
     assert result["metrics"]["step_adjustment_max"] == 0.0
