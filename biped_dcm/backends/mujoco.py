@@ -345,12 +345,14 @@ class MujocoBackend:
         c1 = time.perf_counter()
 
         if self._cmp:
-            wanted = self._wanted if judged else None
-            if wanted is not None:
+            offset = self._wanted - zmp if judged and self._wanted is not None else None
+            if offset is not None and offset[0] == 0.0 and offset[1] == 0.0:
+                offset = None  # the clamp took nothing off
+            if offset is not None:  # the plan's DCM only on the ticks the clamp cut
                 e = est.dcm - self.plan.dcm(self.t)
                 if math.hypot(e[0], e[1]) < CMP_DCM_GATE:
-                    wanted = None  # on its plan: nothing to catch
-            self.wbc.want_cmp(None if wanted is None else wanted - zmp)
+                    offset = None  # on its plan: nothing to catch
+            self.wbc.want_cmp(offset)
         u = self.joint_level.command(est, q_ref, v_ref, support.stance, zmp, tgt.swing)
         c2 = time.perf_counter()
 

@@ -113,7 +113,7 @@ class SteppingStage:
         # takes the cheaper of the two (_decide).
         self._candidates = [self._candidate(plan, k, float(plan.double_supports[k + 1]))]
         short = self.spec.double_support_min
-        if short is not None and float(short) < plan.double_supports[k + 1]:
+        if float(short) < plan.double_supports[k + 1]:
             self._candidates.append(
                 self._candidate(with_double_support(plan, k + 1, float(short)), k, float(short))
             )
