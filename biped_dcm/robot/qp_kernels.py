@@ -21,8 +21,9 @@ Here, the buffers, each declared once as a record of named fields
 
 - :func:`constants_layout`: the controller's gains, weights, limits and model constants,
   and the dL/dt filter's state (one per controller);
-- :func:`workspace_layout`: one stance and swing layout's QP, solution and states (one per
-  number of stance feet and swing task or none);
+- :func:`workspace_layout`: one stance and swing layout's QP, solution and states (one
+  record per number of stance feet and swing task or none, all of one type, sized for
+  double support; :func:`views` gives its fields at the layout's shapes);
 
 and :func:`tick`, all of one tick in one call, from Pinocchio's arrays after
 ``computeAllTerms`` and ``updateFramePlacements`` (passed as arrays: views of
@@ -36,6 +37,7 @@ differently aligned inputs): the same inputs give the same bits in every process
 
 from __future__ import annotations
 
+from collections import namedtuple
 from functools import cache
 
 import numpy as np
@@ -62,9 +64,11 @@ __all__ = [
     "AT_TORQUE_LIMIT",
     "BAD_HULL",
     "FORCE_SCALE",
+    "MAX_FEET",
     "MAX_STEPS",
     "MISS",
     "OK",
+    "QpWork",
     "TOLERANCE",
     "TORQUE_TOLERANCE",
     "UNLOADED",
@@ -76,13 +80,16 @@ __all__ = [
     "frame_classical_acceleration_lwa",
     "frame_jacobian_lwa",
     "learn_states",
+    "new_workspace",
     "solve_from_states",
     "solve_on_states",
     "tick",
     "update_ldot",
+    "views",
     "warm_up",
     "warm_up_fallback",
     "workspace_layout",
+    "workspace_views",
 ]
 
 # Status codes of tick.
@@ -137,23 +144,36 @@ def constants_layout(nv: int) -> np.dtype:
     )
 
 
+#: Stance soles of the largest layout (double support): every workspace's record is sized
+#: for it, so that all layouts share one record type and :func:`tick` is compiled (and
+#: loaded from the kernel cache, ~75 ms each) once, not once per layout.
+MAX_FEET = 2
+
+
 @cache
-def workspace_layout(nv: int, n_feet: int) -> np.dtype:
-    """One stance and swing layout's record, ``n_feet`` stance soles (``nc = 4 n_feet``
-    corners, ``n = nv + 3 nc`` unknowns, ``nj = nv - 6`` motors); matrices C-ordered."""
-    nc = 4 * n_feet
+def workspace_layout(nv: int) -> np.dtype:
+    """The record of one stance and swing layout's QP, solution and states, for ``nv``
+    velocities (``nj = nv - 6`` motors), sized for :data:`MAX_FEET` stance soles.
+
+    Its ``n_feet`` field says how many it is for (``nc = 4 n_feet`` corners, ``n = nv + 3
+    nc`` unknowns); :func:`views` gives the fields at that layout's shapes. The fields whose
+    size depends on the layout hold their rows (``corners``, ``forces``) or elements first
+    and leave the rest unused; the matrices whose columns do (``A``, ``JcT``, ``D``) are
+    stored flat, C-ordered at their layout's shape (:func:`views` reshapes them)."""
+    nc = 4 * MAX_FEET
     n = nv + 3 * nc
     nj = nv - 6
     return record(
+        ("n_feet", I64),  # the layout's stance soles (1 or 2)
         # The QP (qp_assembly).
         ("Hd", F64, (nv, nv)),  # H_dv
         ("gd", F64, nv),  # g_dv
-        ("A", F64, (8, n)),  # 6 floating-base dynamics rows, 2 CoP rows
+        ("A", F64, 8 * n),  # (8, n): 6 floating-base dynamics rows, 2 CoP rows
         ("b", F64, 8),
-        ("JcT", F64, (nv, 3 * nc)),  # J_c^T, forces in N
+        ("JcT", F64, nv * 3 * nc),  # (nv, 3 nc): J_c^T, forces in N
         ("corners", F64, (nc, 3)),  # [m], world frame
         ("cop_used", F64, 2),  # [m] the CoP of the CoP rows
-        ("D", F64, (nj, n)),  # the motor torque rows
+        ("D", F64, nj * n),  # (nj, n): the motor torque rows
         ("d_lo", F64, nj),  # and their range [N m]
         ("d_hi", F64, nj),
         # The solution and its multipliers (qp_active_set.solve_from_states).
@@ -176,6 +196,60 @@ def workspace_layout(nv: int, n_feet: int) -> np.dtype:
         ("states", I64, nc),
         ("tstates", I64, nj),
     )
+
+
+#: A workspace's fields at its layout's shapes (:func:`views`), ``nc = 4 n_feet``
+#: corners, ``n = nv + 3 nc`` unknowns: ``A`` (8, n), ``JcT`` (nv, 3 nc), ``corners`` and
+#: ``forces`` (nc, 3), ``D`` (nj, n), ``x`` (n,), ``z`` (4 nc,), ``states`` (nc,); the
+#: others as :func:`workspace_layout` declares them.
+QpWork = namedtuple(
+    "QpWork",
+    (
+        "Hd", "gd", "A", "b", "JcT", "corners", "cop_used", "D", "d_lo", "d_hi",
+        "x", "y", "z", "w", "tau", "dv", "forces", "cop", "jacobians", "accelerations",
+        "states", "tstates",
+    ),
+)  # fmt: skip
+
+
+def new_workspace(nv: int, n_feet: int) -> Buffer:
+    """A zeroed workspace record (:func:`workspace_layout`) for ``n_feet`` (1 to
+    :data:`MAX_FEET`) stance soles."""
+    work = Buffer(workspace_layout(nv))
+    work.view.n_feet[...] = n_feet
+    return work
+
+
+def workspace_views(workspace: np.ndarray) -> QpWork:
+    """:func:`views` for Python: the same views, each holding a reference to
+    ``workspace`` (the compiled function's arrays do not keep its memory alive)."""
+    start = workspace.__array_interface__["data"][0]
+    out = []
+    for name, view in zip(QpWork._fields, views(workspace), strict=True):
+        offset = view.__array_interface__["data"][0] - start
+        if offset < 0 or offset + view.nbytes > workspace.nbytes:
+            raise RuntimeError(f"the workspace view {name} lies outside its record")
+        out.append(np.ndarray(view.shape, view.dtype, buffer=workspace, offset=offset))
+    return QpWork(*out)
+
+
+@njit
+def views(workspace) -> QpWork:
+    """The fields of the workspace record ``workspace`` (1,) at its layout's shapes
+    (:data:`QpWork`): views of its memory, C-contiguous. In the kernels; Python reads
+    them through :func:`workspace_views`."""
+    s = workspace[0]
+    nv = s.Hd.shape[0]
+    nc = 4 * s.n_feet
+    n = nv + 3 * nc
+    nj = nv - 6
+    return QpWork(
+        s.Hd, s.gd, s.A[: 8 * n].reshape((8, n)), s.b,
+        s.JcT[: nv * 3 * nc].reshape((nv, 3 * nc)), s.corners[:nc], s.cop_used,
+        s.D[: nj * n].reshape((nj, n)), s.d_lo, s.d_hi, s.x[:n], s.y, s.z[: 4 * nc], s.w,
+        s.tau, s.dv, s.forces[:nc], s.cop, s.jacobians, s.accelerations, s.states[:nc],
+        s.tstates,
+    )  # fmt: skip
 
 
 @njit
@@ -214,8 +288,9 @@ def tick(
 
     Args:
         constants: (1,) record of :func:`constants_layout` (the filter state updated).
-        workspace: (1,) record of :func:`workspace_layout` of this stance and swing layout:
-            its ``states``, ``tstates`` the guess in, the solution's out.
+        workspace: (1,) record of :func:`workspace_layout` of this stance and swing layout
+            (its ``n_feet`` that of ``stance0, stance1``): its ``states``, ``tstates``
+            the guess in, the solution's out.
         M, nle, J, R_base, p_base, Ag, dAg: Pinocchio's ``data.M`` (nv, nv), ``data.nle``
             (nv,), ``data.J`` (6, nv), the base joint's rotation (3, 3) and position (3,)
             (``data.oMi[1]``), the centroidal map and its rate ``data.Ag``, ``data.dAg``
@@ -237,7 +312,7 @@ def tick(
         workspace, x a trial: the caller solves it otherwise and calls :func:`finish`).
     """
     k = constants[0]
-    s = workspace[0]
+    s = views(workspace)
     n_feet = 1 if stance1 < 0 else 2
     jac, acc = s.jacobians, s.accelerations
     p0, R0 = _sole(
@@ -312,7 +387,7 @@ def finish(constants, workspace, M, nle, Ag, dAg, v) -> None:
     into the workspace), the total vertical force ``total_fz`` and the number of torque
     rows within AT_TORQUE_LIMIT of a bound ``at_limit`` into the constants, and the dL/dt
     filter (:func:`update_ldot`). Arguments as :func:`tick`'s."""
-    _finish(constants[0], workspace[0], M, nle, Ag, dAg, v)
+    _finish(constants[0], views(workspace), M, nle, Ag, dAg, v)
 
 
 @njit
@@ -360,7 +435,7 @@ def warm_up(nv: int = 18) -> None:
     (~25 ms each), or with :func:`warm_up_fallback`."""
     consts, _, _, before, after = _trivial(nv)
     for n_feet, stance1, swing_side in _LAYOUTS:
-        work = Buffer(workspace_layout(nv, n_feet))
+        work = new_workspace(nv, n_feet)
         tick(consts.array, work.array, *before, stance1, swing_side, *after)
 
 
@@ -372,9 +447,9 @@ def warm_up_fallback(nv: int = 18) -> None:
     consts, M, J, _, _ = _trivial(nv)
     vec = np.zeros(nv)
     for n_feet, _, _ in _LAYOUTS:
-        work = Buffer(workspace_layout(nv, n_feet))
+        work = new_workspace(nv, n_feet)
         finish(consts.array, work.array, M, np.zeros(nv), J, J, vec)
-        w = work.view
+        w = workspace_views(work.array)
         learn_states(np.zeros(w.x.shape[0]), nv, 0.5, w.states, w.D, w.d_lo, w.d_hi, w.tstates)
         solve_on_states(
             w.Hd, w.gd, w.A, w.b, w.D, w.d_lo, w.d_hi, w.states, w.tstates, 0.5, 1.0,

@@ -14,7 +14,6 @@ import quadprog
 
 from biped_dcm.errors import WbcError
 from biped_dcm.robot import qp_kernels as kern
-from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.model import SIDES
 
 
@@ -100,7 +99,8 @@ def pinocchio_arrays(
 
 class Workspace:
     """Preallocated QP data for one stance and swing layout: one record
-    (qp_kernels.workspace_layout) the kernels fill, and named views of its fields.
+    (qp_kernels.workspace_layout) the kernels fill, and named views of its fields at the
+    layout's shapes (qp_kernels.workspace_views).
 
     Unknowns ``x = [dv (nv,), f / FORCE_SCALE (12 k,)]``: forces enter in units of
     FORCE_SCALE so that their columns have the magnitude of the accelerations' (the
@@ -112,10 +112,9 @@ class Workspace:
         nf = 3 * n_corners
         n = nv + nf
         self.n, self.nv = n, nv
-        buffer = Buffer(kern.workspace_layout(nv, n_feet))
         #: (1,) record: what the kernels are passed.
-        self.record = buffer.array
-        b = buffer.view
+        self.record = kern.new_workspace(nv, n_feet).array
+        b = kern.workspace_views(self.record)
         self.Hd, self.gd, self.A, self.b, self.JcT = b.Hd, b.gd, b.A, b.b, b.JcT
         self.corners, self.cop_used = b.corners, b.cop_used
         self.x, self.y, self.z = b.x, b.y, b.z
