@@ -448,3 +448,35 @@ def test_frame_terms_equal_pinocchios(robot):
             )
             expected = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
             np.testing.assert_allclose(acc, expected, rtol=0, atol=1e-15 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("n_feet", [1, 2])
+def test_workspace_views_tile_the_record(n_feet):
+    """Every layout's views (qp_kernels.views, as Python reads them) have the shapes the
+    layout's sizes give, are C-contiguous, lie inside the one record and overlap no other
+    view: what a kernel writes through one field is never read back through another."""
+    work = kern.new_workspace(NV, n_feet)
+    w = kern.workspace_views(work.array)
+    nc = 4 * n_feet
+    n = NV + 3 * nc
+    shapes = {"A": (8, n), "JcT": (NV, 3 * nc), "D": (NV - 6, n), "corners": (nc, 3),
+              "forces": (nc, 3), "x": (n,), "z": (4 * nc,), "states": (nc,),
+              "Hd": (NV, NV), "gd": (NV,)}  # fmt: skip
+    for name, shape in shapes.items():
+        assert getattr(w, name).shape == shape, name
+    start = work.array.__array_interface__["data"][0]
+    spans = []
+    for name in kern.QpWork._fields:
+        view = getattr(w, name)
+        assert view.flags.c_contiguous, name
+        assert np.shares_memory(view, work.array), name
+        lo = view.__array_interface__["data"][0] - start
+        spans.append((lo, lo + view.nbytes, name))
+        assert 0 <= lo and lo + view.nbytes <= work.array.nbytes, name
+    spans.sort()
+    for (_, end, a), (lo, _, b) in zip(spans, spans[1:]):
+        assert end <= lo, f"{a} overlaps {b}"
+    # Python's views and the kernel's are the same memory: written here, read there.
+    w.A[...] = np.arange(w.A.size).reshape(w.A.shape)
+    np.testing.assert_array_equal(kern.views(work.array).A, w.A)
+    assert int(work.view.n_feet) == n_feet
