@@ -474,7 +474,7 @@ def test_workspace_views_tile_the_record(n_feet):
         spans.append((lo, lo + view.nbytes, name))
         assert 0 <= lo and lo + view.nbytes <= work.array.nbytes, name
     spans.sort()
-    for (_, end, a), (lo, _, b) in zip(spans, spans[1:]):
+    for (_, end, a), (lo, _, b) in zip(spans[:-1], spans[1:], strict=True):
         assert end <= lo, f"{a} overlaps {b}"
     # Python's views and the kernel's are the same memory: written here, read there.
     w.A[...] = np.arange(w.A.size).reshape(w.A.shape)
