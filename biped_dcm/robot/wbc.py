@@ -77,13 +77,13 @@ from biped_dcm.robot import qp_kernels as kern
 from biped_dcm.robot.layout import Buffer
 from biped_dcm.robot.limits import JointLevelLimits, joint_level_limits
 from biped_dcm.robot.model import SIDES, RobotModel, load_mujoco
+from biped_dcm.robot.wbc_constants import WbcGains, fill_constants  # WbcGains: from here too
 from biped_dcm.robot.wbc_workspace import (  # WbcSolution: importable from here too
     WbcSolution,
     Workspace,
     pinocchio_arrays,
     quadprog_fallback,
 )
-from biped_dcm.scenario_spec import CONTACT_WEIGHT, RobotSpec
 
 FORCE_SCALE = kern.FORCE_SCALE  # [N] unit of the force unknowns inside the QP
 _warm = False  # the kernels are loaded (qp_kernels.warm_up) once per process
@@ -96,52 +96,6 @@ CMP_LDOT_MAX = 30.0
 #: body's angular momentum): the full CMP_WEIGHT then fought the momentum a fast walk's
 #: swing leg carries (docs/stepping.md, "The CMP strategy").
 CMP_IDLE_WEIGHT = 3.0
-
-
-@dataclass(frozen=True)
-class WbcGains:
-    """Gains and weights of the whole-body QP.
-
-    Attributes:
-        kp: joint-space stiffness of the posture task [1/s^2] (default: the scenario
-            key ``robot.kp``'s).
-        kd: joint-space damping of the posture task [1/s] (``robot.kd``'s).
-        base_weight: weight of the 6 floating-base rows of the posture task.
-        joint_weight: weight of the 12 joint rows.
-        force_weight: regularisation of the corner forces [1/N^2].
-        contact_weight: w_c, weight of the stance soles' zero-acceleration task (the
-            scenario key ``robot.contact_weight``'s default without step adjustment).
-        contact_damping: k_c, sole velocity feedback in that task [1/s].
-        trunk_weight: weight of the trunk-upright task (world frame), roll and pitch.
-        trunk_yaw_weight: its weight about the world vertical: low, so that the trunk
-            turns a little rather than the swing sole giving way when a fast swing's yaw
-            moment meets the stance sole's friction bound (docs/stepping.md).
-        swing_weight: weight of the swing-sole task (world frame), but its height.
-        swing_height_weight: the weight of the swing sole's height (world z).
-        swing_joint_weight: posture weight of the swing leg's joints while it swings.
-        task_kp, task_kd: PD gains of those two tasks [1/s^2], [1/s].
-        friction_safety: the fraction of the model's friction pyramid the QP may use
-            (``mu_p = friction_safety * JointLevelLimits.pyramid_friction``), in (0, 1].
-        momentum_weight: weight of the centroidal angular momentum rate task (0: none;
-            the CMP strategy's is :data:`CMP_WEIGHT`), on dL/dt in N m.
-    """
-
-    kp: float = RobotSpec.kp
-    kd: float = RobotSpec.kd
-    base_weight: float = 1.0
-    joint_weight: float = 1.0
-    force_weight: float = 1e-5
-    contact_weight: float = CONTACT_WEIGHT
-    trunk_weight: float = 10.0
-    trunk_yaw_weight: float = 0.1
-    swing_weight: float = 100.0
-    swing_height_weight: float = 1000.0
-    swing_joint_weight: float = 0.1
-    task_kp: float = 400.0
-    task_kd: float = 40.0
-    contact_damping: float = 20.0
-    friction_safety: float = 0.7
-    momentum_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -259,50 +213,16 @@ class WholeBodyController:
 
         # Constants and the dL/dt filter's state, one record (qp_kernels.constants_layout).
         self._constants = Buffer(kern.constants_layout(nv))
-        c = self._constants.view
-        c.kp[...], c.kd[...] = g.kp, g.kd
-        c.task_kp[...], c.task_kd[...] = g.task_kp, g.task_kd
-        c.contact_damping[...] = g.contact_damping
-        c.trunk_weight[...], c.swing_weight[...] = g.trunk_weight, g.swing_weight
+        self._momentum_weight = g.momentum_weight  # while a rate is wanted (want_cmp)
+        self._idle_weight = min(g.momentum_weight, CMP_IDLE_WEIGHT)  # while none is
         self._settled = False  # the swing task's weight is swing_weight's (solve)
-        c.swing_height_weight[...] = g.swing_height_weight
-        c.trunk_yaw_weight[...] = g.trunk_yaw_weight
-        # The momentum task's weights while a rate is wanted and while none is (want_cmp).
-        self._momentum_weight = g.momentum_weight
-        self._idle_weight = min(g.momentum_weight, CMP_IDLE_WEIGHT)
-        c.momentum_weight[...] = self._idle_weight
-        c.ldot_wanted[:] = 0.0
-        c.contact_weight[...] = g.contact_weight
-        c.force_weight[...], c.mu[...] = self._h_force, self._mu
-        c.cop_margin[...] = COP_MARGIN
-        # The first-order low-pass d(ldot_f)/dt = (ldot - ldot_f) / ldot_filter, discretised
-        # exactly for an input held over each tick: its step response at the ticks is
-        # 1 - exp(-t / ldot_filter) whatever dt (a forward or backward Euler step would
-        # make the filter's time constant depend on the tick, ldot_filter + dt).
-        c.ldot_alpha[...] = -math.expm1(-dt / ldot_filter) if ldot_filter > 0.0 else 1.0
-        c.torque_min[:] = self.torque_min_pin
-        c.torque_max[:] = self.torque_max_pin
-        weight = self._weight = robot.total_mass * 9.81
-        c.half_weight[...] = 0.5 * weight
-        c.fz[...] = weight  # until a first solve
-        c.lip_exact[...] = 1 if lip_exact else 0
-        w = np.full(nv, g.joint_weight)
-        w[:6] = g.base_weight
-        c.posture_weights[0] = w
-        for k, side in enumerate(SIDES):
-            # while this side swings its joints' posture only regularises (the swing task
-            # leads; the setpoint is off whenever the trunk is not exactly upright)
-            ws = w.copy()
-            for j in robot.LEG_JOINTS[side]:
-                ws[model.joints[model.getJointId(j)].idx_v] = g.swing_joint_weight
-            c.posture_weights[1 + k] = ws
-            frame = model.frames[robot.sole_frame_ids[side]]
-            c.sole_in_joint[k] = frame.placement.translation
-            c.chains[k] = self._chain(frame.parentJoint)
-        c.chains[2] = self._chain(1)  # the base joint
-        c.damping[:] = np.asarray(model.damping)[6:]
-        c.corners_in_sole[:] = self.corners_in_sole
-        c.mj_from_pin[:] = np.asarray(robot.pin_idx_v) - 6
+        self._weight = robot.total_mass * 9.81
+        fill_constants(
+            self._constants.view, robot, g, self.torque_min_pin, self.torque_max_pin,
+            self.corners_in_sole, mu=self._mu, h_force=self._h_force, cop_margin=COP_MARGIN,
+            momentum_weight=self._idle_weight, dt=dt, ldot_filter=ldot_filter,
+            lip_exact=lip_exact,
+        )  # fmt: skip
         self._pin = pinocchio_arrays(model, data, robot.sole_frame_ids)
         self._R_base = data.oMi[1].rotation
         self._R_sole = [data.oMf[robot.sole_frame_ids[side]].rotation for side in SIDES]
@@ -325,15 +245,6 @@ class WholeBodyController:
         #: Solves with at least one motor torque at a bound of its range.
         self.torque_limited = 0
         self._last: Workspace | None = None
-
-    def _chain(self, joint: int) -> np.ndarray:
-        """(nv,) int64: 1 on the velocity columns of ``joint``'s supporting chain."""
-        mask = np.zeros(self.nv, dtype=np.int64)
-        for i in self.model.supports[joint]:
-            jm = self.model.joints[i]
-            if jm.idx_v >= 0:
-                mask[jm.idx_v : jm.idx_v + jm.nv] = 1
-        return mask
 
     def solve(
         self,
