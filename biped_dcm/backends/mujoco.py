@@ -45,7 +45,6 @@ from biped_dcm.backends.mujoco_estimate import (
     Sensors,
     make_estimator,
 )
-from biped_dcm.backends.mujoco_estimate_view import EstimateView
 from biped_dcm.backends.mujoco_joint_level import JointLevel, TorqueQP
 from biped_dcm.backends.mujoco_judge import (
     LOW_BODY_HEIGHT,
@@ -68,7 +67,7 @@ from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
 from biped_dcm.backends.mujoco_targets import SWING_HORIZONTAL_FRACTION as TORQUE_SWING
 from biped_dcm.backends.mujoco_targets import Targets
-from biped_dcm.backends.mujoco_view import BodyPoseSampler, robot_geometry
+from biped_dcm.backends.mujoco_view import DRAW_EVERY, RobotChannels
 from biped_dcm.gait import SIDES, GaitSchedule, gait_schedule, other
 from biped_dcm.planner import DcmPlan
 from biped_dcm.pushes import TickPush
@@ -98,7 +97,6 @@ def reading_age(sensing, dt: float) -> float:
     return sensing.latency_ticks(dt) * dt
 
 
-DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 #: Where the IK stops short of its 10 um / 10 urad tolerances (its iteration limit, or
 #: no more decrease: a target at the edge of the leg's reach), its last iterate is still
 #: the tick's setpoint if it is within 1 mm of the COM and swing-sole targets and
@@ -191,7 +189,8 @@ class MujocoBackend:
         self.estimate: Estimate | None = None
         self._last_stance: tuple[str, ...] = DOUBLE_SUPPORT.stance  # of the last tick run
         self._fall_cause: str | None = None
-        self._estimate_view: EstimateView | None = None  # made by register_channels
+        #: The robot's recording channels (made by :meth:`register_channels`).
+        self.channels: RobotChannels | None = None
 
         self._stand()
         self._shift_weight()
@@ -397,37 +396,14 @@ class MujocoBackend:
 
     # ------------------------------------------------------------------ recording, results
     def register_channels(self, recorder) -> None:
-        recorder.log_robot(robot_geometry(self.model))
-        self._sampler = BodyPoseSampler(self.model)
-        self._ch_poses = recorder.channel(
-            "world/robot",
-            self._sampler.dim,
-            "transforms",
-            names=self._sampler.body_names,
-            every=DRAW_EVERY,
-        )
-        names = list(self.robot.joint_names)
-        self._ch_q = recorder.channel("plots/joints/angle", 12, names=names)
-        adr = self.robot.mj_qpos_adr
-        contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
-        self._qpos_joints = slice(adr[0], adr[0] + len(adr)) if contiguous else adr
-        self._ch_tau = recorder.channel("plots/joints/torque", 12, names=names)
-        self._ch_fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
-        self._ch_com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
-        self._estimate_view = EstimateView(recorder, self.model, len(self._ch_q), self.omega)
+        self.channels = RobotChannels(recorder, self.model, self.robot, self.omega, self.pelvis)
 
     def record(self, recorder, tick: int) -> None:
-        d = self.data
-        if tick % DRAW_EVERY == 0:
-            self._sampler.sample(d, self._ch_poses[tick])
-        self._ch_q[tick] = d.qpos[self._qpos_joints]
-        self._ch_tau[tick] = d.actuator_force
-        self._ch_fz[tick] = self.sensors.contacts.foot_fz
-        self._ch_com[tick] = d.subtree_com[self.pelvis]
         est = self.estimator
-        view = self._estimate_view
-        view.store(tick, self.estimate, self._truth, self._true_quat, est.contact, est.reading,
-                   self.sensors.contacts.foot_fz)  # fmt: skip
+        self.channels.record(
+            tick, self.data, self.sensors.contacts.foot_fz, self.estimate, self._truth,
+            self._true_quat, est.contact, est.reading,
+        )  # fmt: skip
 
     def run_metrics(self) -> dict:
         return {
@@ -440,8 +416,8 @@ class MujocoBackend:
 
     def _estimate_errors(self):
         """The estimate's errors over the ticks recorded (all of them derived first)."""
-        self._estimate_view.derive()
-        return self._estimate_view.errors
+        self.channels.estimate.derive()
+        return self.channels.estimate.errors
 
     def run_series(self) -> dict[str, np.ndarray]:
         """Per-tick physical judgements of the run (:meth:`PhysicalJudge.series`, and
@@ -449,5 +425,5 @@ class MujocoBackend:
         return {**self.judge.series(), **self.clearance.series()}
 
     def close(self) -> None:
-        if self._estimate_view is not None:
-            self._estimate_view.derive()
+        if self.channels is not None:
+            self.channels.estimate.derive()

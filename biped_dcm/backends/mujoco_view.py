@@ -1,9 +1,12 @@
-"""What a recording needs to draw the MuJoCo robot: its geoms and its body poses.
+"""What the MuJoCo robot puts in a recording: its geoms, its body poses, its per-tick rows.
 
 Pure MuJoCo and numpy (no rerun): :func:`robot_geometry` reads the static shapes once,
 :class:`BodyPoseSampler` copies the moving bodies' world poses into a recorder
-channel row each time the robot is drawn. :meth:`biped_dcm.recording.Recorder.log_robot`
-turns the shapes into Rerun archetypes.
+channel row each time the robot is drawn, and :class:`RobotChannels` registers the
+robot's channels (poses, joint angles and torques, sole loads, COM, and the estimate
+against the truth, :class:`~biped_dcm.backends.mujoco_estimate_view.EstimateView`) and
+fills their rows every tick. :meth:`biped_dcm.recording.Recorder.log_robot` turns the
+shapes into Rerun archetypes.
 
 Quaternions here are MuJoCo's, **w x y z** (the project's public convention);
 the recorder converts them to Rerun's x y z w.
@@ -16,7 +19,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["GEOM_TYPES", "POSE_DIM", "BodyPoseSampler", "GeomSpec", "robot_geometry"]
+from biped_dcm.backends.mujoco_estimate_view import EstimateView
+
+__all__ = [
+    "DRAW_EVERY",
+    "GEOM_TYPES",
+    "POSE_DIM",
+    "BodyPoseSampler",
+    "GeomSpec",
+    "RobotChannels",
+    "robot_geometry",
+]
+
+DRAW_EVERY = 10  # ticks between two robot poses in the recording (100 Hz)
 
 #: The MuJoCo geom types that are drawn, by the name :class:`GeomSpec` uses.
 GEOM_TYPES: dict[int, str] = {
@@ -146,3 +161,53 @@ class BodyPoseSampler:
         poses[:, :3] = data.xpos[self.body_ids]
         poses[:, 3:] = data.xquat[self.body_ids]
         return poses
+
+
+class RobotChannels:
+    """The robot's channels in a recording, registered once, filled every tick.
+
+    Args:
+        recorder: the :class:`~biped_dcm.recording.Recorder` (or ``NullRecorder``).
+        model: the MuJoCo model of the run.
+        robot: the robot's maps (:class:`~biped_dcm.robot.model.RobotModel`).
+        omega: the LIP's natural frequency [1/s] (the estimate view's DCM).
+        pelvis: the pelvis body id (its subtree COM is the whole-body COM).
+
+    Attributes:
+        estimate: the estimate-against-truth view, its errors derived at the end.
+    """
+
+    def __init__(self, recorder, model: mujoco.MjModel, robot, omega: float, pelvis: int):
+        recorder.log_robot(robot_geometry(model))
+        self._sampler = BodyPoseSampler(model)
+        self._poses = recorder.channel(
+            "world/robot", self._sampler.dim, "transforms", names=self._sampler.body_names,
+            every=DRAW_EVERY,
+        )  # fmt: skip
+        names = list(robot.joint_names)
+        self._q = recorder.channel("plots/joints/angle", 12, names=names)
+        adr = robot.mj_qpos_adr
+        contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
+        self._qpos_joints = slice(adr[0], adr[0] + len(adr)) if contiguous else adr
+        self._tau = recorder.channel("plots/joints/torque", 12, names=names)
+        self._fz = recorder.channel("plots/contact", 2, names=["left fz", "right fz"])
+        self._com = recorder.channel("plots/com", 3, names=["x", "y", "z"])
+        self._pelvis = pelvis
+        self.estimate = EstimateView(recorder, model, len(self._q), omega)
+
+    def record(
+        self, tick: int, data: mujoco.MjData, foot_fz: np.ndarray, estimate, truth,
+        true_quat: np.ndarray, sensed_contact, reading: np.ndarray,
+    ) -> None:  # fmt: skip
+        """Row ``tick``: MuJoCo's state after the tick's ``mj_step1`` (the pose every
+        :data:`DRAW_EVERY` ticks), the soles' loads ``foot_fz`` (2,) [N], and the
+        estimate against the truth (``truth`` the backend's, its base quaternion
+        ``true_quat``; the estimator's sensed contacts and sensor frame)."""
+        d = data
+        if tick % DRAW_EVERY == 0:
+            self._sampler.sample(d, self._poses[tick])
+        self._q[tick] = d.qpos[self._qpos_joints]
+        self._tau[tick] = d.actuator_force
+        self._fz[tick] = foot_fz
+        self._com[tick] = d.subtree_com[self._pelvis]
+        self.estimate.store(tick, estimate, truth, true_quat, sensed_contact, reading, foot_fz)
