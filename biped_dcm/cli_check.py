@@ -155,7 +155,7 @@ def _preload(robot: bool) -> None:
 
     if robot:
         import biped_dcm.backends.mujoco  # noqa: F401
-        from biped_dcm.robot.jit import load_kernels
+        from biped_dcm.backends.mujoco_kernels import load_kernels
 
         load_kernels()
 

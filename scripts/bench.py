@@ -126,7 +126,7 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
         log = loop.run_scenario(scenario, _recorder(scenario, record, rrd))
         return {"outside": clocks[0][0] + lap()[0] - log.wall_time}
     if robot:
-        from biped_dcm.robot.jit import load_kernels
+        from biped_dcm.backends.mujoco_kernels import load_kernels
         from biped_dcm.robot.model import load_mujoco, robot_model
 
         robot_model()

@@ -242,8 +242,9 @@ def test_first_robot_run_says_it_compiles_the_kernels(tmp_path, capsys, monkeypa
     """With the kernel cache empty, a robot run first says that it compiles (~30 s); with
     it filled (as after any robot run), nothing is said."""
     import biped_dcm.robot.jit as jit
+    from biped_dcm.backends.mujoco_kernels import load_kernels
 
-    jit.load_kernels()
+    load_kernels()
     assert jit.kernels_cached()  # compiled or loaded: the cache beside the package is there
     text = GOOD.replace('backend = "lip"', 'backend = "mujoco"').replace(
         "omega = 4.427", "com_height = 0.57"

@@ -202,7 +202,7 @@ def test_buffer_views_are_the_record_memory():
 BLAS_PROBE = """
 import sys
 {prelude}
-from biped_dcm.robot.jit import load_kernels
+from biped_dcm.backends.mujoco_kernels import load_kernels
 load_kernels()
 import numba.np.arraymath as am
 print(am._HAVE_BLAS, "scipy.linalg" in sys.modules)

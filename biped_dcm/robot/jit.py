@@ -1,5 +1,6 @@
 """The compiled kernels of the 1 kHz loop: the ``njit`` they are built with, their on-disk
-cache, whether it is filled, and loading them up front.
+cache, and whether it is filled (loading them all up front, for the robot:
+:func:`biped_dcm.backends.mujoco_kernels.load_kernels`).
 
 The IK step and the whole-body QP run in numba kernels (:mod:`biped_dcm.robot.ik_kernels`,
 :mod:`biped_dcm.robot.qp_kernels` and the QP's steps it calls, sharing
@@ -36,7 +37,6 @@ __all__ = [
     "KERNEL_SOURCES",
     "kernel_cache_dir",
     "kernels_cached",
-    "load_kernels",
     "njit",
     "skip_blas_probe",
     "source_key",
@@ -204,35 +204,3 @@ def kernels_cached() -> bool:
     if directory is None:
         return False
     return all(any(directory.glob(f"*/{name}.*.nbi")) for name in KERNEL_MODULES)
-
-
-def load_kernels(fallback: bool = True) -> None:
-    """Compile (or load from the cache) every kernel the loop calls, in this process.
-
-    Building the IK, the whole-body controller, the state estimator, the soles' contact
-    reader and the judge does it: each runs its kernels once in its constructor; the
-    whole-body controller's fallback kernels, which a run loads only if it needs them,
-    are loaded too unless ``fallback`` is false
-    (:func:`biped_dcm.robot.qp_kernels.warm_up_fallback`).
-    """
-    from biped_dcm.backends.mujoco_contacts import SoleContacts
-    from biped_dcm.backends.mujoco_judge import PhysicalJudge
-    from biped_dcm.robot.ik import WholeBodyIK
-    from biped_dcm.robot.model import load_mujoco, robot_model
-    from biped_dcm.robot.qp_kernels import warm_up_fallback
-    from biped_dcm.robot.wbc import WholeBodyController
-    from biped_dcm.sensing.estimator import KinematicInertialEstimator
-    from biped_dcm.sensing.settings import SensingSpec
-
-    robot = robot_model()
-    WholeBodyIK(robot)
-    WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
-    if fallback:
-        warm_up_fallback(robot.pin_model.nv)
-    model = load_mujoco()[0]
-    KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
-    sides = robot.sole_frame_ids
-    SoleContacts(model, {side: model.geom(f"{side}_sole_box").id for side in sides})
-    PhysicalJudge(
-        model, {side: model.site(f"{side}_sole").id for side in sides}, (0.1, 0.05), 0.001
-    )

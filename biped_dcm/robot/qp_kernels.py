@@ -443,7 +443,7 @@ def warm_up_fallback(nv: int = 18) -> None:
     """:func:`warm_up` of the kernels the whole-body controller's fallback calls
     (:func:`finish`, :func:`learn_states`, :func:`solve_on_states`) and of
     :func:`solve_from_states` (tests call it on its own): what
-    :func:`biped_dcm.robot.jit.load_kernels` loads before worker processes start."""
+    :func:`biped_dcm.backends.mujoco_kernels.load_kernels` loads before worker processes start."""
     consts, M, J, _, _ = _trivial(nv)
     vec = np.zeros(nv)
     for n_feet, _, _ in _LAYOUTS:

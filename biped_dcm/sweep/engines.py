@@ -33,7 +33,7 @@ def load_robot_stack(backend: str) -> None:
 
     if backend == "mujoco":
         import biped_dcm.backends.mujoco  # noqa: F401
-        from biped_dcm.robot.jit import load_kernels
+        from biped_dcm.backends.mujoco_kernels import load_kernels
 
         load_kernels()
 
