@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from biped_dcm.lip import GRAVITY
 from biped_dcm.robot.model import SIDES
-from biped_dcm.sensing.estimator import (
+from biped_dcm.sensing.estimator_tuning import (
     ANCHOR_LOAD_RATIO,
     CONTACT_OFF,
     CONTACT_ON,
