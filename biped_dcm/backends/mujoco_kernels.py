@@ -31,14 +31,13 @@ def load_kernels(fallback: bool = True) -> None:
     (:func:`biped_dcm.robot.qp_kernels.warm_up_fallback`).
     """
     robot = robot_model()
+    sole_half = (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1])
     WholeBodyIK(robot)
-    WholeBodyController(robot, (0.5 * robot.sole_size[0], 0.5 * robot.sole_size[1]))
+    WholeBodyController(robot, sole_half)
     if fallback:
         warm_up_fallback(robot.pin_model.nv)
     model = load_mujoco()[0]
     KinematicInertialEstimator(robot, model, SensingSpec(), 0.001, 4.0)
     sides = robot.sole_frame_ids
     SoleContacts(model, {side: model.geom(f"{side}_sole_box").id for side in sides})
-    PhysicalJudge(
-        model, {side: model.site(f"{side}_sole").id for side in sides}, (0.1, 0.05), 0.001
-    )
+    PhysicalJudge(model, {side: model.site(f"{side}_sole").id for side in sides}, sole_half, 0.001)

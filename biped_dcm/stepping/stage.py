@@ -113,9 +113,9 @@ class SteppingStage:
         # takes the cheaper of the two (_decide).
         self._candidates = [self._candidate(plan, k, float(plan.double_supports[k + 1]))]
         short = self.spec.double_support_min
-        if float(short) < plan.double_supports[k + 1]:
+        if short < plan.double_supports[k + 1]:
             self._candidates.append(
-                self._candidate(with_double_support(plan, k + 1, float(short)), k, float(short))
+                self._candidate(with_double_support(plan, k + 1, short), k, short)
             )
         start = np.array([*contacts.swing_from, 0.0])
         self.swing = SwingTrajectory(

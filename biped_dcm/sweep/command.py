@@ -15,6 +15,7 @@ from typing import Any
 
 from biped_dcm.cli_output import add_set_argument
 from biped_dcm.errors import RunError, UsageError
+from biped_dcm.sweep.bisection import bisect_case
 from biped_dcm.sweep.cases import SweepSettings, make_cases, single_support
 
 
@@ -135,10 +136,9 @@ def print_table(rows: list[dict[str, Any]]) -> None:
 def cmd_sweep(args) -> int:
     """Run the sweep the arguments describe; 0 once every case is done."""
     # Imported here, not with the module: every `biped-dcm` command builds the sweep's
-    # parser, and a `run` needs none of the engines (multiprocessing) or the bisection.
+    # parser, and a `run` needs neither the engines (multiprocessing) nor the store.
     from biped_dcm.loop import build_plan
     from biped_dcm.scenario import load_scenario
-    from biped_dcm.sweep.bisection import bisect_case
     from biped_dcm.sweep.engines import ENGINES, make_engine
     from biped_dcm.sweep.store import CaseLog
 
