@@ -67,10 +67,12 @@ def run_one(
         if rrd is None:
             recorder = NullRecorder(n, scenario.sim.dt)
         else:
-            from biped_dcm.recording import Recorder, standard_blueprint  # imports rerun
+            from biped_dcm.recording import Recorder
+            from biped_dcm.recording.writer_process import take
 
-            recorder = Recorder(rrd, n, scenario.sim.dt)
-            recorder.send_blueprint(standard_blueprint(extra_3d=scenario.backend == "mujoco"))
+            # Rerun in its own process if `run` started one (take), else in this one.
+            recorder = Recorder(rrd, n, scenario.sim.dt, writer=take())
+            recorder.use_standard_layout(extra_3d=scenario.backend == "mujoco")
         log = run_scenario(scenario, recorder, progress=progress)
     except KeyboardInterrupt as exc:
         log = getattr(exc, "run_log", None)
@@ -133,6 +135,12 @@ def cmd_run(args) -> int:
         if show:
             print(f"\r  t = {t:6.2f} / {total:.2f} s", end="", file=sys.stderr, flush=True)
 
+    if rrd is not None:
+        # Rerun is imported, and the recording written, by a process of its own, started
+        # now so that its import overlaps this one's (biped_dcm.recording.writer_process).
+        from biped_dcm.recording.writer_process import prestart
+
+        prestart()
     # Everything the run imports, while the stop signals are held (see hold_signals).
     import biped_dcm.results  # noqa: F401
     from biped_dcm.loop import build_plan, check_for_backend, n_ticks_for

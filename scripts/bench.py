@@ -2,7 +2,8 @@
 
 Runs one walking scenario (default ``scenarios/walk_section4_tracking.toml``: 1 kHz, IK
 every tick, the DCM tracking controller, ZMP realisation by the whole-body QP, recording
-on, into a temporary ``.rrd``) several times, and, in the same process and run, bare
+on, into a temporary ``.rrd``, as ``biped-dcm run`` records: Rerun in a writer process of
+its own) several times, and, in the same process and run, bare
 ``mj_step`` of the same MuJoCo scene (:data:`BARE_FACTOR` times as many ticks, timed per
 tick): the robot standing on the MJCF's own position servos at its ``stand`` keyframe
 (its feet in contact, as in the walk). Prints, for each, the median wall time over the
@@ -85,13 +86,15 @@ STARTUP_PHASES = {
 
 def _recorder(scenario, record: bool, rrd: Path):
     from biped_dcm.loop import n_ticks_for
-    from biped_dcm.recording import NullRecorder, Recorder, standard_blueprint
+    from biped_dcm.recording import NullRecorder, Recorder
+    from biped_dcm.recording.writer_process import take
 
     n = n_ticks_for(scenario)
     if not record:
         return NullRecorder(n, scenario.sim.dt)
-    recorder = Recorder(rrd, n, scenario.sim.dt)
-    recorder.send_blueprint(standard_blueprint(extra_3d=scenario.backend == "mujoco"))
+    # As `biped-dcm run` records: Rerun in the writer process prestart() started.
+    recorder = Recorder(rrd, n, scenario.sim.dt, writer=take())
+    recorder.use_standard_layout(extra_3d=scenario.backend == "mujoco")
     return recorder
 
 
@@ -104,10 +107,15 @@ def startup_child(path: str, record: bool, phases: bool, rrd: Path) -> dict:
     from biped_dcm.cli import headless
 
     headless()  # as `biped-dcm run` starts
-    import biped_dcm.loop as loop
     from biped_dcm.scenario import load_scenario
 
     robot = load_scenario(path).backend == "mujoco"
+    if record:
+        from biped_dcm.recording.writer_process import prestart
+
+        prestart()  # as `biped-dcm run` does, before the run's imports
+    import biped_dcm.loop as loop
+
     if robot:
         import biped_dcm.backends.mujoco  # noqa: F401
     if record:
@@ -283,6 +291,10 @@ def main(argv: list[str] | None = None) -> int:
     scenario = load_scenario(args.scenario)
     dt = scenario.sim.dt
     record = not args.no_record
+    if record:
+        from biped_dcm.recording.writer_process import prestart
+
+        prestart()
     loop_walls, bare_walls, outside, stages = [], [], [], {k: [] for k in STAGES}
     ticks = None
     with tempfile.TemporaryDirectory() as folder:

@@ -2,10 +2,15 @@
 
 Modules (imported when a name of theirs is first asked for: a run that records nothing
 never imports rerun):
-    recorder    :class:`Recorder` (per-tick channels, static drawings, flushing to the
-                ``.rrd`` file)
+    recorder    :class:`Recorder` (per-tick channels, static drawings, what is sent
+                when; no rerun import of its own)
+    writer      ``RrdWriter``: what the recorder sends, as Rerun archetypes and columns,
+                to the ``.rrd`` file (the rerun calls)
+    writer_process  ``WriterProcess``: the same writer in a child process (``biped-dcm
+                run`` uses one, started before its own imports: rerun's import, ~0.4 s,
+                and the sends then run on the other core)
     null        :class:`NullRecorder` (``--no-rrd``)
-    channels    a channel's buffer and the columns its rows are sent as
+    channels    a channel's buffer and how its rows are drawn
     styles      :data:`COLORS`, :data:`PLOT_STYLES`, :data:`DRAW_STYLES`, series colours
     geoms       MuJoCo geoms as Rerun shapes; MuJoCo -> Rerun quaternion order
     layout      :func:`standard_blueprint`, the layout a run opens in

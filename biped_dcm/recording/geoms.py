@@ -1,7 +1,7 @@
 """MuJoCo geoms as Rerun archetypes, and MuJoCo's quaternions in Rerun's order.
 
 The one place of the w x y z (MuJoCo) -> x y z w (Rerun) conversion: static robot
-shapes here, body poses in :mod:`biped_dcm.recording.channels`.
+shapes here, body poses in :mod:`biped_dcm.recording.writer`.
 """
 
 from __future__ import annotations

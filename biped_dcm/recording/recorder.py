@@ -13,6 +13,9 @@ everything up to its last send. A send costs much the same whatever its rows (Re
 conversions, one per entity and column), so its pace is set in wall time: a send every
 2000 ticks made the point mass's ticks ~4 us (12 %) dearer and a 6 s robot walk ~15 ms
 longer.
+The Rerun calls themselves are a writer's
+(:class:`~biped_dcm.recording.writer.RrdWriter`), in this process by default or, with a
+:class:`~biped_dcm.recording.writer_process.WriterProcess`, in a process of its own.
 It writes a temporary file beside the ``.rrd`` and renames it at :meth:`Recorder.close`,
 so a reader (or a second run writing the same path) never sees part of a file.
 
@@ -36,24 +39,14 @@ import json
 import os
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
-from biped_dcm.recording.channels import (
-    KINDS,
-    TIMELINE,
-    Channel,
-    Series,
-    channel_columns,
-    nanoseconds,
-)
-from biped_dcm.recording.geoms import floor_archetype, geom_archetype
-from biped_dcm.recording.layout import StandardBlueprint, standard_blueprint
+from biped_dcm.recording.channels import KINDS, Channel, Series, nanoseconds
 from biped_dcm.recording.null import NullRecorder  # noqa: F401  (importable from here too)
-from biped_dcm.recording.styles import COLORS, DRAW_STYLES, PLOT_STYLES, RGBA, series_colors
+from biped_dcm.recording.styles import DRAW_STYLES, PLOT_STYLES, RGBA, series_colors
 
 
 class Recorder:
@@ -66,6 +59,14 @@ class Recorder:
         flush_every: ticks between two sends to the file; default: a send after
             ``flush_seconds`` of wall time.
         flush_seconds: wall time [s] between two sends when ``flush_every`` is not given.
+        writer: what sends to Rerun: an :class:`~biped_dcm.recording.writer.RrdWriter`
+            (the default, in this process) or a
+            :class:`~biped_dcm.recording.writer_process.WriterProcess` (Rerun in a process
+            of its own; ``biped-dcm run`` uses one). The recorder itself never imports
+            rerun.
+
+    Raises:
+        OSError: ``path`` cannot be written.
     """
 
     enabled = True
@@ -77,6 +78,7 @@ class Recorder:
         dt: float,
         flush_every: int | None = None,
         flush_seconds: float = 1.0,
+        writer=None,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -95,13 +97,22 @@ class Recorder:
         self._events: list[tuple[float, str, str]] = []
         self._events_sent = 0
         self._footprints: np.ndarray | None = None
-        self._pending_blueprint: StandardBlueprint | None = None
+        self._pending_blueprint: tuple[bool, str | None] | None = None  # extra_3d, track
         self._pending_floors: list = []
         self._track: str | None = None
-        self.rec = rr.RecordingStream("biped_dcm", make_default=False)
         try:
-            self.rec.save(str(self.partial_path))
-            self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            # Here, not only in the writer: a writer in a process of its own reports a
+            # failure only at the next call that waits for it.
+            self.partial_path.touch()
+        except OSError as exc:
+            raise OSError(f"cannot write {self.path}: {exc.strerror or exc}") from None
+        if writer is None:
+            from biped_dcm.recording.writer import RrdWriter  # imports rerun
+
+            writer = RrdWriter()
+        self._w = writer
+        try:
+            self._w.open(str(self.partial_path))
         except RuntimeError as exc:
             self.abort()
             raise OSError(f"cannot write {self.path}: {exc}") from None
@@ -156,6 +167,7 @@ class Recorder:
             if names is None or 7 * len(names) != dim:
                 raise ValueError(f"{entity}: a transforms channel needs dim = 7 * len(names)")
             ch.bodies = list(names)
+        self._w.channel(len(self._channels), replace(ch, data=np.empty((0, dim))))
         self._channels.append(ch)
         return data
 
@@ -190,7 +202,7 @@ class Recorder:
         if widths:
             style["widths"] = list(widths)
         if style:
-            self.rec.log(entity, rr.SeriesLines(**style), static=True)
+            self._w.series_style(entity, style)
 
     def event(self, t: float, text: str, level: str = "INFO") -> None:
         """A text event (step switch, push, fall) at time ``t`` [s]."""
@@ -206,7 +218,7 @@ class Recorder:
             + source
             + "\n```\n"
         )
-        self.rec.log("scenario", rr.TextDocument(body, media_type="text/markdown"), static=True)
+        self._w.document("scenario", body)
 
     def log_static_footprints(self, centers: np.ndarray, length: float, width: float) -> None:
         """Footprints ``(n, 2)`` [m] as flat boxes on the floor, numbered.
@@ -214,18 +226,7 @@ class Recorder:
         Also frames the standard layout's top view and sizes the floor to them.
         """
         centers = np.asarray(centers, dtype=float)
-        n = len(centers)
-        self.rec.log(
-            "world/footprints",
-            rr.Boxes3D(
-                centers=np.column_stack([centers, np.full(n, 0.001)]),
-                half_sizes=[[length / 2, width / 2, 0.001]] * n,
-                labels=[str(i) for i in range(n)],
-                colors=[COLORS["footprint"]],
-                fill_mode=rr.components.FillMode.Solid,
-            ),
-            static=True,
-        )
+        self._w.footprints(centers, float(length), float(width))
         half = np.array([length / 2, width / 2])
         pts = np.vstack([centers - half, centers + half])
         self._footprints = pts if self._footprints is None else np.vstack([self._footprints, pts])
@@ -236,11 +237,12 @@ class Recorder:
         pts = np.asarray(points, dtype=float)
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.full(len(pts), z)])
-        self.rec.log(entity, rr.LineStrips3D([pts], colors=[color], radii=[0.003]), static=True)
+        self._w.polyline(entity, pts, color)
 
     def log_static(self, entity: str, archetype) -> None:
-        """Anything else static; archetypes built by callers in this module only."""
-        self.rec.log(entity, archetype, static=True)
+        """Any other static Rerun archetype (the caller builds it, with rerun; with a
+        writer in its own process it must pickle)."""
+        self._w.static(entity, archetype)
 
     def log_robot(self, geoms: Sequence, root: str = "world/robot") -> None:
         """Log the robot's shapes once, each in its body frame.
@@ -262,34 +264,41 @@ class Recorder:
             if g.type == "plane":
                 self._pending_floors.append(g)
                 continue
-            self.rec.log(f"{root}/{g.body}/{g.name}", geom_archetype(g), static=True)
+            self._w.geom(f"{root}/{g.body}/{g.name}", g)
         self._send_deferred()
 
-    def send_blueprint(self, blueprint: rrb.Blueprint) -> None:
-        """Send the layout the recording opens in.
+    def send_blueprint(self, blueprint) -> None:
+        """Send the layout the recording opens in (a ``rerun.blueprint.Blueprint``; with a
+        writer in its own process it must pickle).
 
         A :func:`standard_blueprint` made without footprints waits for
         :meth:`log_static_footprints` (or the first flush) so its top view can frame them.
         """
+        from biped_dcm.recording.layout import StandardBlueprint  # the caller had rerun
+
         if isinstance(blueprint, StandardBlueprint) and blueprint.footprints is None:
-            self._pending_blueprint = blueprint
-            self._send_deferred()
+            self.use_standard_layout(blueprint.extra_3d, blueprint.track)
         else:
             self._pending_blueprint = None
-            self.rec.send_blueprint(blueprint)
+            self._w.blueprint(blueprint)
+
+    def use_standard_layout(self, extra_3d: bool = False, track: str | None = None) -> None:
+        """Open the recording in :func:`standard_blueprint`'s layout (``extra_3d``,
+        ``track`` as there), framed on the footprints once :meth:`log_static_footprints`
+        (or the first flush) has them; without importing rerun here."""
+        self._pending_blueprint = (bool(extra_3d), track)
+        self._send_deferred()
 
     def _send_deferred(self, force: bool = False) -> None:
         """Send what waited for the footprints, once they are known (or ``force``)."""
         if self._footprints is None and not force:
             return
         if self._pending_blueprint is not None:
-            bp = self._pending_blueprint
+            extra_3d, track = self._pending_blueprint
             self._pending_blueprint = None
-            self.rec.send_blueprint(
-                standard_blueprint(bp.extra_3d, self._footprints, bp.track or self._track)
-            )
+            self._w.standard_blueprint(extra_3d, self._footprints, track or self._track)
         for g in self._pending_floors:
-            self.rec.log("world/floor", floor_archetype(g, self._footprints), static=True)
+            self._w.floor(g, self._footprints)
         self._pending_floors = []
 
     def add_filler(self, fill: Callable[[int], None]) -> None:
@@ -314,7 +323,8 @@ class Recorder:
         """
         try:
             self._flush(upto, wait)
-        except RuntimeError as exc:  # Rerun's file writer stopped: it could not write
+        except RuntimeError as exc:  # Rerun's file writer stopped: it could not write (or
+            # the writer's process ended)
             raise OSError(f"cannot write {self.path} (is the disk full?): {exc}") from None
 
     def _flush(self, upto: int, wait: bool) -> None:
@@ -324,26 +334,20 @@ class Recorder:
             fill(upto)
         lo = self._sent
         if upto > lo:
-            for ch in self._channels:
+            for index, ch in enumerate(self._channels):
                 start = lo + (-lo) % ch.every
                 idx = np.arange(start, upto, ch.every)
                 if len(idx) == 0:
                     continue
-                for entity, times, columns in channel_columns(ch, idx, self._times[idx]):
-                    self.rec.send_columns(
-                        entity, indexes=[rr.TimeColumn(TIMELINE, duration=times)], columns=columns
-                    )
+                self._w.rows(index, ch.data[idx], self._times[idx])
             self._sent = upto
         self._sent_at = time.perf_counter()
         if len(self._events) > self._events_sent:
             new = self._events[self._events_sent :]
-            self.rec.send_columns(
-                "events",
-                indexes=[rr.TimeColumn(TIMELINE, duration=nanoseconds([e[0] for e in new]))],
-                columns=rr.TextLog.columns(text=[e[1] for e in new], level=[e[2] for e in new]),
-            )
+            times = nanoseconds([e[0] for e in new])
+            self._w.events(times, [e[1] for e in new], [e[2] for e in new])
             self._events_sent = len(self._events)
-        self.rec.flush(timeout_sec=1e38 if wait else 0.0)
+        self._w.flush(wait)
 
     def maybe_flush(self, tick: int) -> None:
         """Send rows up to ``tick`` when ``flush_every`` ticks have accumulated, or
@@ -372,7 +376,7 @@ class Recorder:
             raise
         self._closed = True
         try:
-            self.rec.disconnect()
+            self._w.disconnect()
         except RuntimeError as exc:
             self._discard()
             raise OSError(f"cannot write {self.path}: {exc}") from None
@@ -386,7 +390,8 @@ class Recorder:
         """Stop recording and delete the unfinished file (a run that could not be done)."""
         self._closed = True
         try:
-            self.rec.disconnect()
+            if hasattr(self, "_w"):
+                self._w.disconnect()
         except RuntimeError:
             pass  # the writer had already failed; the file goes anyway
         finally:
