@@ -24,7 +24,8 @@ Modules: :mod:`~biped_dcm.backends.mujoco_estimate` (sensors, estimate),
 state, the only reader of it besides the estimator and the recording) and
 :mod:`~biped_dcm.backends.mujoco_metrics`.
 
-Before t = 0 the robot stands on its initial feet and shifts its weight
+Before t = 0 the robot stands on its initial feet
+(:func:`~biped_dcm.backends.mujoco_start.place_on_initial_feet`) and shifts its weight
 (:class:`~biped_dcm.backends.mujoco_phase.WeightShift`): the same tick with both feet
 in stance and a ZMP law of its own, neither judged nor timed.
 """
@@ -34,7 +35,6 @@ from __future__ import annotations
 import math
 import time
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -52,6 +52,7 @@ from biped_dcm.backends.mujoco_judge import (
     TRUNK_MAX_TILT,
     FallCriteria,
     PhysicalJudge,
+    true_state,
 )
 from biped_dcm.backends.mujoco_metrics import RunMetrics
 from biped_dcm.backends.mujoco_phase import (
@@ -64,14 +65,15 @@ from biped_dcm.backends.mujoco_phase import (
 from biped_dcm.backends.mujoco_position import SWING_HORIZONTAL_FRACTION as POSITION_SWING
 from biped_dcm.backends.mujoco_position import PositionServos
 from biped_dcm.backends.mujoco_sim import MujocoSim, push_bodies
+from biped_dcm.backends.mujoco_start import place_on_initial_feet
 from biped_dcm.backends.mujoco_stepping import SoleClearance, follow_plan
 from biped_dcm.backends.mujoco_targets import SWING_HORIZONTAL_FRACTION as TORQUE_SWING
 from biped_dcm.backends.mujoco_targets import Targets
 from biped_dcm.backends.mujoco_view import DRAW_EVERY, RobotChannels
-from biped_dcm.gait import SIDES, GaitSchedule, gait_schedule, other
+from biped_dcm.gait import SIDES, GaitSchedule, gait_schedule
 from biped_dcm.planner import DcmPlan
 from biped_dcm.pushes import TickPush
-from biped_dcm.robot.ik import IKTargets, WholeBodyIK
+from biped_dcm.robot.ik import WholeBodyIK
 from biped_dcm.robot.limits import joint_level_limits
 from biped_dcm.robot.model import robot_model
 from biped_dcm.robot.wbc import CMP_WEIGHT, WbcGains, WholeBodyController
@@ -203,19 +205,13 @@ class MujocoBackend:
 
     # ------------------------------------------------------------------ before t = 0
     def _stand(self) -> None:
-        """Stand on the initial feet: the ``stand`` keyframe is placed so that its feet
-        sit on the schedule's initial footprints (re-posed by the IK if the scenario's
-        ``stance_width`` is not the keyframe's)."""
-        m, d = self.model, self.data
-        mujoco.mj_resetDataKeyframe(m, d, m.key("stand").id)
-        feet = self.gait.initial_feet
-        mid = 0.5 * (feet["left"] + feet["right"])
-        d.qpos[0] += mid[0]
-        d.qpos[1] += mid[1]
-        mujoco.mj_forward(m, d)
-        gap = d.site_xpos[self.sole_site["left"], :2] - d.site_xpos[self.sole_site["right"], :2]
-        if abs(float(np.linalg.norm(gap)) - self.scenario.robot.stance_width) > 1e-6:
-            self._stand_on(feet)
+        """Stand on the initial feet (:func:`place_on_initial_feet`), at rest; the
+        estimator and the support phase start there."""
+        d = self.data
+        place_on_initial_feet(
+            self.model, d, self.gait, self.sole_site, self.scenario.robot.stance_width,
+            self.ik, self.robot, self.pelvis,
+        )  # fmt: skip
         reset = getattr(self.estimator, "reset", None)
         if reset is not None:
             reset(d)  # the estimator starts where the robot was placed, at rest
@@ -223,25 +219,6 @@ class MujocoBackend:
             self.phase.land(side, self.estimator.sole_pose(side))
         self.q_ref = self.robot.qpos_mj_to_pin(d.qpos)
         self.sim.start_step()
-
-    def _stand_on(self, feet: dict[str, np.ndarray]) -> None:
-        """Re-pose the ``stand`` keyframe (soles 0.3 m apart) by the IK so that its soles
-        stand flat on ``feet`` (``robot.stance_width`` apart), the COM over their middle
-        at the keyframe's height."""
-        m, d = self.model, self.data
-        first = self.gait.steps[0].support
-        z = float(d.site_xpos[self.sole_site[first], 2])  # keeps the static penetration
-        mid = 0.5 * (feet["left"] + feet["right"])
-        targets = IKTargets(
-            stance=first,
-            stance_sole=pin.SE3(np.eye(3), np.array([*feet[first], z])),
-            com=np.array([mid[0], mid[1], float(d.subtree_com[self.pelvis, 2])]),
-            swing_sole=pin.SE3(np.eye(3), np.array([*feet[other(first)], z])),
-        )
-        res = self.ik.solve(targets, self.robot.qpos_mj_to_pin(d.qpos))
-        d.qpos[:] = self.robot.q_pin_to_mj(res.q)
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(m, d)
 
     def _shift_weight(self) -> None:
         """The weight shift (``robot.weight_shift`` seconds, simulated, before t = 0 and
@@ -277,14 +254,9 @@ class MujocoBackend:
             for t, side, index, _, planned in self.phase.touchdowns[landed:]:
                 true = d.site_xpos[self.sole_site[side]].copy()
                 self._true_touchdowns.append((t, side, index, true, planned))
-        mujoco.mj_subtreeVel(self.model, d)
-        com, vel = d.subtree_com[self.pelvis].copy(), d.subtree_linvel[self.pelvis].copy()
-        (cx, cy, _), (vx, vy, _), w = com.tolist(), vel.tolist(), self.omega
-        true_dcm = np.array((cx + vx / w, cy + vy / w))  # floats: c + c' / omega
-        quat = d.qpos[3:7].copy()
-        mujoco.mju_normalize4(quat)  # as the state conversion does
-        self._true_quat = quat
-        self._truth = Measurement(self.t, com, vel, true_dcm, self.sensors.contacts.cop)
+        self._truth, self._true_quat = true_state(
+            self.model, d, self.pelvis, self.omega, self.t, self.sensors.contacts.cop
+        )
         return est
 
     def truth(self) -> Measurement:

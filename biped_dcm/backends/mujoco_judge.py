@@ -24,6 +24,7 @@ import math
 import mujoco
 import numpy as np
 
+from biped_dcm.backends.base import Measurement
 from biped_dcm.robot import truth_kernels
 from biped_dcm.robot.model import SIDES
 from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
@@ -212,6 +213,22 @@ class FallCriteria:
             if xpos[b, 2] < LOW_BODY_HEIGHT:
                 return "body_on_floor", f"{self.model.body(b).name} on the floor"
         return None
+
+
+def true_state(
+    model: mujoco.MjModel, data: mujoco.MjData, pelvis: int, omega: float, t: float, cop
+) -> tuple[Measurement, np.ndarray]:
+    """MuJoCo's whole-body COM and its velocity (the pelvis subtree's), the DCM from them
+    and the soles' CoP ``cop`` as a :class:`~biped_dcm.backends.base.Measurement` at time
+    ``t``, and the pelvis quaternion (w x y z, normalised as the state conversion does):
+    the truth a run is judged on (calls ``mj_subtreeVel``)."""
+    mujoco.mj_subtreeVel(model, data)
+    com, vel = data.subtree_com[pelvis].copy(), data.subtree_linvel[pelvis].copy()
+    (cx, cy, _), (vx, vy, _), w = com.tolist(), vel.tolist(), omega
+    true_dcm = np.array((cx + vx / w, cy + vy / w))  # floats: c + c' / omega
+    quat = data.qpos[3:7].copy()
+    mujoco.mju_normalize4(quat)
+    return Measurement(t, com, vel, true_dcm, cop), quat
 
 
 def _tilt(normal_z: float) -> float:
