@@ -517,3 +517,29 @@ def test_sends_are_paced_in_wall_time_unless_a_tick_count_is_given(tmp_path):
     assert run(flush_seconds=0.0) == ([100, 200, 300], n)  # every ask is due
     assert run(flush_seconds=1e9) == ([0, 0, 0], n)  # none due: all at close
     assert run(flush_every=200, flush_seconds=0.0) == ([0, 200, 200], n)
+
+
+def test_a_polygon_is_sent_when_it_changes_wherever_the_sends_cut_the_run(tmp_path):
+    """A strip3d channel sends a row only when it differs from the one before, across
+    sends too: the recording is the same whether the rows go in one send or in many (it
+    got a row more at each send's start before)."""
+    square = np.array([[0, 0, 0], [0.2, 0, 0], [0.2, 0.1, 0], [0, 0.1, 0]], dtype=float)
+    changes = (0, 37, 38, 90)  # the polygon moves on these ticks
+
+    def record(flush_every: int) -> list[dict]:
+        path = tmp_path / f"strips-{flush_every}.rrd"
+        rec = Recorder(path, 120, 0.001, flush_every=flush_every)
+        strip = rec.channel("world/support", 12, "strip3d")
+        shift = 0.0
+        for k in range(120):
+            shift += 0.05 * (k in changes)
+            strip[k] = (square + shift).ravel()
+            rec.maybe_flush(k + 1)
+        rec.close(120)
+        return timed(read_rrd(path)["/world/support"])
+
+    whole, cut = record(1000), record(7)
+    assert [seconds(r) for r in whole] == pytest.approx([k * 0.001 for k in changes])
+    assert [(seconds(r), r["LineStrips3D:strips"]) for r in cut] == [
+        (seconds(r), r["LineStrips3D:strips"]) for r in whole
+    ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -140,3 +141,13 @@ def test_a_forked_process_does_not_take_its_parents_writer_process():
         os._exit(0 if take() is None else 1)
     _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_a_writer_process_that_failed_says_why():
+    """A child that dies of an error (here of bytes that are no message) is reported with
+    its exit code and the last line it wrote (the exception), not only "it ended"."""
+    w = WriterProcess()
+    w._child.stdin.write(struct.pack("<Q", 3) + b"abc")
+    w._child.stdin.flush()
+    with pytest.raises(RuntimeError, match=r"exit code 1\): .*Unpickling"):
+        w.flush(True)

@@ -35,6 +35,7 @@ class RrdWriter:
     def __init__(self) -> None:
         self.rec: rr.RecordingStream | None = None
         self._channels: dict[int, Channel] = {}
+        self._last_rows: dict[int, np.ndarray] = {}  # per channel, its last row sent
 
     def open(self, path: str) -> None:
         """Start the recording stream, saving to ``path``.
@@ -43,7 +44,7 @@ class RrdWriter:
             RuntimeError: Rerun cannot write ``path``.
         """
         self.rec = rr.RecordingStream("biped_dcm", make_default=False)
-        self._channels = {}
+        self._channels, self._last_rows = {}, {}
         self.rec.save(str(path))
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
@@ -104,10 +105,13 @@ class RrdWriter:
     def rows(self, index: int, rows: np.ndarray, times: np.ndarray) -> None:
         """Send ``rows`` of channel ``index`` at ``times`` (whole nanoseconds)."""
         ch = self._channels[index]
-        for entity, at, columns in channel_columns(ch, rows, times):
+        before = self._last_rows.get(index)
+        for entity, at, columns in channel_columns(ch, rows, times, before):
             self.rec.send_columns(
                 entity, indexes=[rr.TimeColumn(TIMELINE, duration=at)], columns=columns
             )
+        if len(rows):
+            self._last_rows[index] = rows[-1].copy()
 
     def events(self, times: np.ndarray, texts: Sequence[str], levels: Sequence[str]) -> None:
         """Text events at ``times`` (whole nanoseconds)."""
@@ -129,8 +133,12 @@ class RrdWriter:
             rec.disconnect()
 
 
-def channel_columns(ch: Channel, rows: np.ndarray, times: np.ndarray):
-    """``(entity, times, columns)`` to send for ``rows`` of a channel, at ``times``."""
+def channel_columns(
+    ch: Channel, rows: np.ndarray, times: np.ndarray, before: np.ndarray | None = None
+):
+    """``(entity, times, columns)`` to send for ``rows`` of a channel, at ``times``
+    (``before``: the channel's last row sent, if any; a strip3d channel sends only the
+    rows that change)."""
     n = len(rows)
     if ch.kind == "scalars":
         for s in ch.series:
@@ -187,10 +195,17 @@ def channel_columns(ch: Channel, rows: np.ndarray, times: np.ndarray):
     if ch.kind == "strip3d":
         # A closed polygon of up to k vertices, NaN-padded: rows (n, 3k). Only the rows
         # that differ from the one before are sent (the viewer shows the latest row at
-        # the time cursor, so repeating an unchanged polygon draws nothing new).
-        same = np.all((rows[1:] == rows[:-1]) | (np.isnan(rows[1:]) & np.isnan(rows[:-1])), axis=1)
-        send = np.concatenate(([True], ~same))
-        rows, times, n = rows[send], times[send], int(send.sum())
+        # the time cursor, so repeating an unchanged polygon draws nothing new), the one
+        # before the first being the last row of the previous send (``before``): so what
+        # is sent does not depend on where the sends cut the run.
+        prev = np.full_like(rows, np.inf)  # the row before each: none (inf) for the first
+        prev[1:] = rows[:-1]
+        if before is not None:
+            prev[0] = before
+        same = np.all((rows == prev) | (np.isnan(rows) & np.isnan(prev)), axis=1)
+        rows, times, n = rows[~same], times[~same], int((~same).sum())
+        if n == 0:
+            return
         pts = rows.reshape(n, -1, 3)
         strips = []
         for poly in pts:

@@ -21,6 +21,7 @@ the end of its input, finishes the file it was writing and exits.
 from __future__ import annotations
 
 import atexit
+import collections
 import os
 import pickle
 import queue
@@ -63,20 +64,27 @@ class WriterProcess:
 
     def __init__(self) -> None:
         env = dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "off"))
+        # Its stderr is a pipe of ours, not our stderr: nothing else (a shell's pipe, a CI
+        # step's capture) then waits for the child to end, and what it says before it
+        # dies (a traceback) goes into our error message.
         self._child = subprocess.Popen(
             [sys.executable, "-m", "biped_dcm.recording.writer_process"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             env=env,
         )
         self._outbox: queue.Queue[bytes | None] = queue.Queue()
         self._answers: queue.Queue[object] = queue.Queue()
         self._next_id = 0
         self._dead: str | None = None
-        self._sender = threading.Thread(target=self._send, daemon=True, name="rrd-writer-send")
-        self._reader = threading.Thread(target=self._read, daemon=True, name="rrd-writer-read")
-        self._sender.start()
-        self._reader.start()
+        self._said: collections.deque[str] = collections.deque(maxlen=5)  # its last lines
+        self._sender, _, self._listener = threads = [
+            threading.Thread(target=target, daemon=True, name=f"rrd-writer-{name}")
+            for target, name in ((self._send, "send"), (self._read, "read"), (self._listen, "err"))
+        ]
+        for thread in threads:
+            thread.start()
 
     # ------------------------------------------------------------------ threads
     def _send(self) -> None:
@@ -86,8 +94,7 @@ class WriterProcess:
                 pipe.write(frame)
                 pipe.flush()
             except (BrokenPipeError, OSError, ValueError):
-                self._dead = "the recording's writer process ended"
-                self._answers.put(None)
+                self._ended()
                 return
         try:
             pipe.close()
@@ -97,7 +104,23 @@ class WriterProcess:
     def _read(self) -> None:
         while (answer := _read_frame(self._child.stdout)) is not None:
             self._answers.put(answer)
-        self._dead = self._dead or "the recording's writer process ended"
+        self._ended()
+
+    def _listen(self) -> None:
+        for line in self._child.stderr:
+            self._said.append(line.decode(errors="replace").rstrip())
+
+    def _ended(self) -> None:
+        if self._dead is None:
+            try:
+                code = self._child.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                code = None
+            self._listener.join(timeout=1.0)  # the rest of what it said
+            said = next((x for x in reversed(self._said) if x), "")
+            self._dead = f"the recording's writer process ended (exit code {code})" + (
+                f": {said}" if said else ""
+            )
         self._answers.put(None)
 
     # ------------------------------------------------------------------ calls
@@ -171,7 +194,7 @@ def _serve() -> int:
         signal.pthread_sigmask(signal.SIG_SETMASK, set())
     requests = sys.stdin.buffer
     answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
-    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # stray prints go to stderr
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # stray prints go to the parent's log
 
     from biped_dcm.recording.writer import RrdWriter  # imports rerun
 
