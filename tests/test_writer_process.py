@@ -151,3 +151,42 @@ def test_a_writer_process_that_failed_says_why():
     w._child.stdin.flush()
     with pytest.raises(RuntimeError, match=r"exit code 1\): .*Unpickling"):
         w.flush(True)
+
+
+def test_a_run_whose_writer_process_dies_is_exit_3_naming_the_recording(
+    tmp_path, capsys, monkeypatch
+):
+    """The writer process killed mid-run: ``biped-dcm run`` exits 3 with one line naming
+    the recording, leaves no partial file, and the next run starts a new writer."""
+    from biped_dcm.cli import main
+    from biped_dcm.recording import recorder
+
+    scenario = ROOT / "scenarios" / "paper_fig10_push_tracking.toml"
+    original = recorder.Recorder.maybe_flush
+
+    def kill_then_flush(self, tick):
+        if tick >= 3000 and self._w.alive:
+            self._w._child.kill()
+            self._w._child.wait()
+        original(self, tick)
+
+    monkeypatch.setattr(recorder.Recorder, "maybe_flush", kill_then_flush)
+    monkeypatch.setattr(recorder.Recorder, "__init__", _pace(recorder.Recorder.__init__))
+    out = tmp_path / "o"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "paper_fig10_push_tracking.rrd" in err, err
+    assert "writer process ended" in err, err
+    assert not any(p.suffix in (".rrd", ".part") for p in out.iterdir())
+    monkeypatch.undo()
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 0
+    assert (out / "paper_fig10_push_tracking.rrd").exists()
+
+
+def _pace(init):
+    """``Recorder.__init__`` with a send every 1000 ticks (not once a second)."""
+
+    def paced(self, *args, **kwargs):
+        init(self, *args, **{**kwargs, "flush_every": 1000})
+
+    return paced

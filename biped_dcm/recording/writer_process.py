@@ -142,6 +142,11 @@ class WriterProcess:
                     raise RuntimeError(error)
                 return
 
+    @property
+    def alive(self) -> bool:
+        """Whether the child still serves (it has not ended, nor failed to be written to)."""
+        return self._dead is None and self._child.poll() is None
+
     def flush(self, wait: bool) -> None:
         self._call("flush", (wait,), wait)
 
@@ -166,10 +171,11 @@ _started_by: int | None = None  # the pid of the process that started it
 
 def prestart() -> None:
     """Start the writer process now (so that rerun's import overlaps this process's own),
-    for the next :func:`take`. Does nothing if it cannot be started (:func:`take` then
-    gives ``None``: the recording is written in process)."""
+    for the next :func:`take`, unless one started by this process still serves. Does
+    nothing if it cannot be started (:func:`take` then gives ``None``: the recording is
+    written in process)."""
     global _started, _started_by
-    if take() is None:
+    if take() is None or not take().alive:
         try:
             _started = WriterProcess()
         except OSError:
