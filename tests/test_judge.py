@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from biped_dcm.backends.mujoco_judge import LOADED_FORCE, PhysicalJudge
+from biped_dcm.backends.mujoco_phase import TOUCHDOWN_FORCE
 from biped_dcm.robot.model import SIDES
 
 DT = 0.001
@@ -92,6 +93,31 @@ def test_swing_contact_impulse_integrates_the_force_on_the_swinging_foot(mj_scen
         judge.update(d, ("left",), np.array([200.0, 50.0]), tau)
     assert judge.swing_impulse[-1] == pytest.approx(0.2, rel=1e-12)
     assert judge.metrics()["swing_contact_impulse"] == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_landing_ends_the_swing_where_mujoco_sees_it_not_where_the_gait_does(mj_scene, stand):
+    """Late in its swing, the first tick with more than TOUCHDOWN_FORCE on the swinging
+    foot is its landing: the ticks until the gait has it in stance (the sensors' latency)
+    add nothing, bounces included; a lighter load late in the swing, or any load earlier
+    in it, is still swing contact."""
+    d, judge = stand
+    tau = np.zeros(mj_scene.nu)
+    light, heavy = np.array([200.0, 20.0]), np.array([200.0, 400.0])
+    for _ in range(5):
+        judge.update(d, ("left",), heavy, tau)  # early in the swing: counted
+    assert judge.swing_impulse[-1] == pytest.approx(2.0, rel=1e-12)
+    judge.update(d, BOTH, heavy, tau)
+    for _ in range(3):
+        judge.update(d, ("left",), light, tau, late="right")  # grazing, late: counted
+    assert judge.swing_impulse[-1] == pytest.approx(0.06, rel=1e-12)
+    assert TOUCHDOWN_FORCE < heavy[1]
+    for fz in (heavy, heavy, np.array([200.0, 0.0]), heavy):  # lands, bounces, lands
+        judge.update(d, ("left",), fz, tau, late="right")
+        assert judge.swing_impulse[-1] == pytest.approx(0.06, rel=1e-12)
+    judge.update(d, BOTH, heavy, tau)  # the gait sees it: stance
+    judge.update(d, ("left",), heavy, tau)  # the next swing: counted again from zero
+    assert judge.swing_impulse[-1] == pytest.approx(0.4, rel=1e-12)
+    assert judge.metrics()["swing_contact_impulse"] == pytest.approx(2.0, rel=1e-12)
 
 
 def test_torque_ratio_is_the_largest_torque_over_its_motor_limit(mj_scene, stand):

@@ -61,6 +61,7 @@ from biped_dcm.backends.mujoco_phase import (
     Support,
     SupportPhase,
     WeightShift,
+    late_in_swing,
 )
 from biped_dcm.backends.mujoco_position import SWING_HORIZONTAL_FRACTION as POSITION_SWING
 from biped_dcm.backends.mujoco_position import PositionServos
@@ -332,7 +333,8 @@ class MujocoBackend:
         self.sensors.read_loads(self.data)
         if judged:
             loads = self.sensors.contacts
-            self.judge.update(self.data, support.stance, loads.foot_fz, u.tau)
+            late = support.step.swing if late_in_swing(support.step, self.t) else None
+            self.judge.update(self.data, support.stance, loads.foot_fz, u.tau, late)
             self.clearance.update(self.data)
             self.metrics.cop(support.stance, loads.cop, u.cop, zmp)
         self.sim.start_step()

@@ -11,8 +11,16 @@ the state at the tick's start), :meth:`PhysicalJudge.update` records:
   sole centre from there (a spin about some point of the sole moves the centre too).
 - *tilt*: the angle of a loaded sole's normal from vertical (rocking on an edge).
 - *swing contact*: the ground's vertical force on a foot the gait has swinging, summed
-  times ``dt`` from its lift-off: the impulse a foot that should be in the air has taken
-  from the ground in its current swing (it restarts at every lift-off).
+  times ``dt`` from its lift-off until it lands: the impulse a foot that should be in
+  the air has taken from the ground in its current swing (it restarts at every
+  lift-off). It lands, for the judge, on the first tick late in its swing (past
+  :data:`~biped_dcm.backends.mujoco_phase.EARLY_TOUCHDOWN_FRACTION` of it) on which
+  MuJoCo's vertical force on it passes
+  :data:`~biped_dcm.backends.mujoco_phase.TOUCHDOWN_FORCE`: the support phase's own
+  landing rule, on the truth instead of the sensors. The phase sees a landing a few
+  ticks late (the sensors' latency, then a tick), and counting until then charged the
+  first milliseconds of every landing's impact to the swing: 0.2-0.6 N s of the fast
+  walk's ~0.3-0.7 per swing at the position joint level, 1.1 N s of a hurried step.
 - *torque ratio*: the largest ``|tau| / limit`` of the torques the joint level asked
   for (MuJoCo clips anything beyond the motor's force range).
 """
@@ -25,6 +33,7 @@ import mujoco
 import numpy as np
 
 from biped_dcm.backends.base import Measurement
+from biped_dcm.backends.mujoco_phase import TOUCHDOWN_FORCE
 from biped_dcm.robot import truth_kernels
 from biped_dcm.robot.model import SIDES
 from biped_dcm.support import SupportPolygon, convex_polygon, sole_corners
@@ -89,6 +98,7 @@ class PhysicalJudge:
         self._ref = np.zeros((2, 2))
         self._has_ref = np.zeros(2, dtype=np.bool_)
         self._swing_sum = np.zeros(2)
+        self._landed = np.zeros(2, dtype=np.bool_)  # out of stance, but landed
         self._ratio = np.zeros(1)
         #: Per tick: largest slip [m], largest loaded-sole tilt [rad], largest impulse a
         #: foot has taken in its current swing [N s].
@@ -96,17 +106,27 @@ class PhysicalJudge:
         self.tilt: list[float] = []
         self.swing_impulse: list[float] = []
 
-    def update(self, d: mujoco.MjData, stance: tuple[str, ...], foot_fz, tau) -> None:
+    def update(
+        self, d: mujoco.MjData, stance: tuple[str, ...], foot_fz, tau, late: str | None = None
+    ) -> None:
         """Judge the tick just stepped: ``stance`` the gait's stance feet, ``foot_fz`` (2,)
-        [N] the soles' vertical forces, ``tau`` the torques asked of the motors [N m]
-        (compiled: :func:`biped_dcm.robot.truth_kernels.judge_feet`)."""
+        [N] the soles' true vertical forces, ``tau`` the torques asked of the motors [N m],
+        ``late`` the swing foot if it is late in its swing
+        (:func:`~biped_dcm.backends.mujoco_phase.late_in_swing`), where a load is a
+        landing (compiled: :func:`biped_dcm.robot.truth_kernels.judge_feet`)."""
         flags = self._stance_flags.get(stance)
         if flags is None:
             flags = self._stance_flags[stance] = np.array([s in stance for s in SIDES])
+        landed = self._landed
+        for i in range(2):
+            if flags[i]:
+                landed[i] = False
+            elif late == SIDES[i] and foot_fz[i] > TOUCHDOWN_FORCE:
+                landed[i] = True  # latched until the gait has it in stance
         out = self._out
         truth_kernels.judge_feet(
-            d.site_xpos, d.site_xmat, self._sites, flags, foot_fz, LOADED_FORCE, self.dt,
-            self._ref, self._has_ref, self._swing_sum, np.asarray(tau, dtype=float),
+            d.site_xpos, d.site_xmat, self._sites, flags, landed, foot_fz, LOADED_FORCE,
+            self.dt, self._ref, self._has_ref, self._swing_sum, np.asarray(tau, dtype=float),
             self._inv_lo, self._inv_hi, self._ratio, out,
         )  # fmt: skip
         slip, tilt, swing = out.tolist()

@@ -36,6 +36,15 @@ EARLY_TOUCHDOWN_HEIGHT = 0.01
 BOTH_FEET = tuple(SIDES)
 
 
+def late_in_swing(step: StepContacts | None, t: float) -> bool:
+    """Whether ``step``'s swing foot is past :data:`EARLY_TOUCHDOWN_FRACTION` of its
+    swing at ``t`` [s] (from then on a load on it is a landing)."""
+    if step is None or t < step.t_liftoff:
+        return False
+    frac = (t - step.t_liftoff) / max(step.t_touchdown - step.t_liftoff, 1e-9)
+    return frac > EARLY_TOUCHDOWN_FRACTION
+
+
 @dataclass(frozen=True)
 class Support:
     """The support of one tick.
@@ -125,9 +134,8 @@ class SupportPhase:
             return step, (step.support, step.swing)
         # Early touch-down: the swing foot carries load late in its swing. Latched: a
         # landing foot that bounces stays a stance foot for the QP.
-        frac = (t - step.t_liftoff) / max(step.t_touchdown - step.t_liftoff, 1e-9)
         if (
-            frac > EARLY_TOUCHDOWN_FRACTION
+            late_in_swing(step, t)
             and foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE
             and self._sole_low(step, estimator)
         ):

@@ -91,16 +91,18 @@ def sole_loads(dim, geom, efc_address, frame, pos, efc_force, side_of, out) -> b
 
 
 @njit
-def judge_feet(site_xpos, site_xmat, sites, stance, foot_fz, loaded_force, dt, ref, has_ref,
-               swing_sum, tau, inv_lo, inv_hi, ratio_max, out) -> None:  # fmt: skip
+def judge_feet(site_xpos, site_xmat, sites, stance, landed, foot_fz, loaded_force, dt, ref,
+               has_ref, swing_sum, tau, inv_lo, inv_hi, ratio_max, out) -> None:  # fmt: skip
     """One tick of :meth:`PhysicalJudge.update <biped_dcm.backends.mujoco_judge.
     PhysicalJudge.update>`: into ``out`` (3,) the largest slip [m], loaded-sole tilt [rad]
     and current swing's impulse [N s]; ``ref`` (2, 2), ``has_ref`` (2,), ``swing_sum``
     (2,) and ``ratio_max`` (1,) are its state, updated in place.
 
     ``sites`` the two sole sites, ``stance`` (2,) 1 for a foot the gait has in stance,
-    ``foot_fz`` (2,) [N] the soles' vertical forces, ``tau`` the torques asked [N m],
-    ``inv_lo`` / ``inv_hi`` 1 / each motor's negative / positive limit (0: none)."""
+    ``landed`` (2,) 1 for a foot out of the gait's stance that has landed (its swing's
+    impulse no longer grows), ``foot_fz`` (2,) [N] the soles' vertical forces, ``tau``
+    the torques asked [N m], ``inv_lo`` / ``inv_hi`` 1 / each motor's negative / positive
+    limit (0: none)."""
     slip = 0.0
     tilt = 0.0
     swing = 0.0
@@ -119,7 +121,8 @@ def judge_feet(site_xpos, site_xmat, sites, stance, foot_fz, loaded_force, dt, r
             swing_sum[i] = 0.0
         else:
             has_ref[i] = False
-            swing_sum[i] += fz * dt
+            if not landed[i]:
+                swing_sum[i] += fz * dt
             swing = max(swing, swing_sum[i])
         if loaded:
             tilt = max(tilt, math.acos(max(-1.0, min(1.0, site_xmat[site, 8]))))
