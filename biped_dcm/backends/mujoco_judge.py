@@ -52,6 +52,9 @@ TIPPING_TILT = 0.1
 OUTSIDE_MARGIN = 0.01
 
 
+_SIDE_INDEX = {side: i for i, side in enumerate(SIDES)}
+
+
 class PhysicalJudge:
     """Per-tick physical judgement of the robot's feet and motors (see the module doc).
 
@@ -117,17 +120,12 @@ class PhysicalJudge:
         flags = self._stance_flags.get(stance)
         if flags is None:
             flags = self._stance_flags[stance] = np.array([s in stance for s in SIDES])
-        landed = self._landed
-        for i in range(2):
-            if flags[i]:
-                landed[i] = False
-            elif late == SIDES[i] and foot_fz[i] > TOUCHDOWN_FORCE:
-                landed[i] = True  # latched until the gait has it in stance
         out = self._out
         truth_kernels.judge_feet(
-            d.site_xpos, d.site_xmat, self._sites, flags, landed, foot_fz, LOADED_FORCE,
-            self.dt, self._ref, self._has_ref, self._swing_sum, np.asarray(tau, dtype=float),
-            self._inv_lo, self._inv_hi, self._ratio, out,
+            d.site_xpos, d.site_xmat, self._sites, flags, _SIDE_INDEX.get(late, -1),
+            self._landed, foot_fz, LOADED_FORCE, TOUCHDOWN_FORCE, self.dt, self._ref,
+            self._has_ref, self._swing_sum, np.asarray(tau, dtype=float), self._inv_lo,
+            self._inv_hi, self._ratio, out,
         )  # fmt: skip
         slip, tilt, swing = out.tolist()
         self.slip.append(slip)

@@ -91,16 +91,20 @@ def sole_loads(dim, geom, efc_address, frame, pos, efc_force, side_of, out) -> b
 
 
 @njit
-def judge_feet(site_xpos, site_xmat, sites, stance, landed, foot_fz, loaded_force, dt, ref,
-               has_ref, swing_sum, tau, inv_lo, inv_hi, ratio_max, out) -> None:  # fmt: skip
+def judge_feet(site_xpos, site_xmat, sites, stance, late, landed, foot_fz, loaded_force,
+               touchdown_force, dt, ref, has_ref, swing_sum, tau, inv_lo, inv_hi, ratio_max,
+               out) -> None:  # fmt: skip
     """One tick of :meth:`PhysicalJudge.update <biped_dcm.backends.mujoco_judge.
     PhysicalJudge.update>`: into ``out`` (3,) the largest slip [m], loaded-sole tilt [rad]
     and current swing's impulse [N s]; ``ref`` (2, 2), ``has_ref`` (2,), ``swing_sum``
     (2,) and ``ratio_max`` (1,) are its state, updated in place.
 
     ``sites`` the two sole sites, ``stance`` (2,) 1 for a foot the gait has in stance,
-    ``landed`` (2,) 1 for a foot out of the gait's stance that has landed (its swing's
-    impulse no longer grows), ``foot_fz`` (2,) [N] the soles' vertical forces, ``tau``
+    ``late`` the index of the swing foot late in its swing (-1: none), ``landed`` (2,)
+    state: 1 for a foot out of the gait's stance that has landed (on the first tick late
+    in its swing with more than ``touchdown_force`` on it, latched until the gait has it
+    in stance; its swing's impulse no longer grows), ``foot_fz`` (2,) [N] the soles'
+    vertical forces, ``tau``
     the torques asked [N m], ``inv_lo`` / ``inv_hi`` 1 / each motor's negative / positive
     limit (0: none)."""
     slip = 0.0
@@ -111,6 +115,7 @@ def judge_feet(site_xpos, site_xmat, sites, stance, landed, foot_fz, loaded_forc
         loaded = fz > loaded_force
         site = sites[i]
         if stance[i]:
+            landed[i] = False
             if loaded:
                 x, y = site_xpos[site, 0], site_xpos[site, 1]
                 if not has_ref[i]:
@@ -121,6 +126,8 @@ def judge_feet(site_xpos, site_xmat, sites, stance, landed, foot_fz, loaded_forc
             swing_sum[i] = 0.0
         else:
             has_ref[i] = False
+            if late == i and fz > touchdown_force:
+                landed[i] = True
             if not landed[i]:
                 swing_sum[i] += fz * dt
             swing = max(swing, swing_sum[i])
