@@ -200,7 +200,7 @@ def _serve() -> int:
         signal.pthread_sigmask(signal.SIG_SETMASK, set())
     requests = sys.stdin.buffer
     answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
-    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # stray prints go to the parent's log
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # stray prints: to the parent's pipe
 
     from biped_dcm.recording.writer import RrdWriter  # imports rerun
 
@@ -224,7 +224,6 @@ def _serve() -> int:
 if __name__ == "__main__":
     code = _serve()
     # Everything is written: end at once, without the interpreter's teardown of rerun and
-    # numpy (~0.3 s), which whoever reads the output this process shares (a shell's
-    # pipe, a CI step) would otherwise wait for after biped-dcm itself has ended.
+    # numpy (~0.3 s of CPU, on a machine the next run may already be using).
     sys.stderr.flush()
     os._exit(code)
