@@ -390,8 +390,7 @@ class Recorder:
         """Stop recording and delete the unfinished file (a run that could not be done)."""
         self._closed = True
         try:
-            if hasattr(self, "_w"):
-                self._w.disconnect()
+            self._w.disconnect()
         except RuntimeError:
             pass  # the writer had already failed; the file goes anyway
         finally:

@@ -35,7 +35,7 @@ class RrdWriter:
     def __init__(self) -> None:
         self.rec: rr.RecordingStream | None = None
         self._channels: dict[int, Channel] = {}
-        self._last_rows: dict[int, np.ndarray] = {}  # per channel, its last row sent
+        self._last_rows: dict[int, np.ndarray] = {}  # per strip3d channel, its last row
 
     def open(self, path: str) -> None:
         """Start the recording stream, saving to ``path``.
@@ -110,7 +110,7 @@ class RrdWriter:
             self.rec.send_columns(
                 entity, indexes=[rr.TimeColumn(TIMELINE, duration=at)], columns=columns
             )
-        if len(rows):
+        if ch.kind == "strip3d" and len(rows):
             self._last_rows[index] = rows[-1].copy()
 
     def events(self, times: np.ndarray, texts: Sequence[str], levels: Sequence[str]) -> None:

@@ -175,7 +175,8 @@ def prestart() -> None:
     nothing if it cannot be started (:func:`take` then gives ``None``: the recording is
     written in process)."""
     global _started, _started_by
-    if take() is None or not take().alive:
+    current = take()
+    if current is None or not current.alive:
         try:
             _started = WriterProcess()
         except OSError:
