@@ -17,6 +17,11 @@ Beside it, for scale, one bare ``mj_step`` from each of the walk's own states (M
 state after every tick of one more run, replayed with ``mj_setState``, its own time
 subtracted): what the physics of the motion the loop steps costs.
 
+Then, of one more run of the walk, how much of a tick is spent inside calls to compiled
+code (the numba kernels, Pinocchio, MuJoCo's C functions; each call timed by a wrapper
+whose own cost is subtracted) and how much in the Python around them: what a tick
+written in Python costs beyond its compiled work (:func:`compiled_time`).
+
 Timed: the tick loop of :func:`biped_dcm.loop.run_scenario` (``RunLog.wall_time``), not
 the set-up before it (model loading, the initial weight shift) nor the recording's final
 flush after it; both are printed separately.
@@ -160,6 +165,22 @@ def startup(path: str, record: bool, folder: str, phases: bool) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+def uncompiled_modules() -> int:
+    """How many of the package's modules have no bytecode matching their source: a fresh
+    process compiles those from source (~2 ms each), and writes the bytecode for the next
+    one unless the interpreter is told not to (``PYTHONDONTWRITEBYTECODE``, some shared
+    machines set it)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1] / "biped_dcm"
+    missing = 0
+    for source in root.rglob("*.py"):
+        cached = Path(importlib.util.cache_from_source(str(source)))
+        if not cached.exists() or cached.stat().st_mtime < source.stat().st_mtime:
+            missing += 1
+    return missing
+
+
 def whole_run(path: str, record: bool, folder: str) -> tuple[float, float]:
     """``(process wall, tick loop wall)`` [s] of one ``biped-dcm run`` of ``path`` as a
     user starts it: a fresh interpreter, the console script's entry, its exit included
@@ -258,6 +279,86 @@ def run_loop(scenario, record: bool, folder: str, rep: int) -> tuple:
     return log, total - log.wall_time, qp_counts(backend)
 
 
+#: The Pinocchio functions the robot's tick calls (module attributes: every caller looks
+#: them up on the module when it calls, so a wrapper put there sees every call).
+PINOCCHIO_CALLS = (
+    "computeAllTerms", "updateFramePlacements", "updateFramePlacement", "difference",
+    "log3", "computeJointJacobians", "jacobianCenterOfMass", "centerOfMass",
+    "framesForwardKinematics", "getFrameJacobian", "integrate", "forwardKinematics",
+)  # fmt: skip
+
+
+def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float, float] | None:
+    """``(compiled, tick, calls)``: of one more run of the robot's walk, the wall time a
+    tick spends inside calls to compiled code [us] (numba kernels, Pinocchio, MuJoCo's C
+    functions, each call's dispatch and argument conversion included), the whole tick
+    [us] and the compiled calls a tick. What is left, ``tick - compiled``, is the Python
+    around them: the part of a tick that a faster Python tick could remove. Each call is
+    timed by a wrapper (two clock reads), whose own cost, measured on a call of nothing,
+    is subtracted; the wrappers go in after the backend's set-up (every kernel is loaded
+    by then) and come out after the run. None on the point mass."""
+    if scenario.backend != "mujoco":
+        return None
+    import mujoco
+    import numba.core.registry
+    import pinocchio
+
+    from biped_dcm.loop import build_plan, make_backend, run_scenario
+
+    clock = time.perf_counter
+    spent = [0.0, 0]
+
+    def timed(f):
+        def call(*args, **kwargs):
+            t0 = clock()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                spent[0] += clock() - t0
+                spent[1] += 1
+
+        return call
+
+    noop = timed(lambda: None)
+    t0 = clock()
+    for _ in range(20000):
+        noop()
+    # the wrapper's own cost inside its clock reads, taken as the loop's per-call time
+    # less a bare call of nothing (so a little under what the wrapper adds)
+    t1 = clock()
+    bare = lambda: None  # noqa: E731
+    for _ in range(20000):
+        bare()
+    overhead = ((t1 - t0) - (clock() - t1)) / 20000
+    spent[:] = [0.0, 0]
+
+    recorder = _recorder(scenario, record, Path(folder) / "compiled.rrd")
+    backend = make_backend(scenario, build_plan(scenario))
+    patched = []  # (owner, name, original)
+    for name in PINOCCHIO_CALLS:
+        patched.append((pinocchio, name, getattr(pinocchio, name)))
+    for name in dir(mujoco):
+        if name.startswith(("mj_", "mju_")) and callable(getattr(mujoco, name)):
+            patched.append((mujoco, name, getattr(mujoco, name)))
+    dispatcher = numba.core.registry.CPUDispatcher
+    for mod_name, module in list(sys.modules.items()):
+        if mod_name.startswith("biped_dcm") and module is not None:
+            for name, value in list(vars(module).items()):
+                if isinstance(value, dispatcher):
+                    patched.append((module, name, value))
+    for owner, name, f in patched:
+        setattr(owner, name, timed(f))
+    try:
+        spent[:] = [0.0, 0]
+        log = run_scenario(scenario, recorder, backend=backend)
+    finally:
+        for owner, name, f in patched:
+            setattr(owner, name, f)
+    ticks = max(log.ticks, 1)
+    compiled = (spent[0] - spent[1] * overhead) / ticks
+    return 1e6 * compiled, 1e6 * log.wall_time / ticks, spent[1] / ticks
+
+
 def qp_counts(backend) -> dict | None:
     """The whole-body QP's solves of a run (the weight shift's included): on last tick's
     active set, by the active-set iteration's steps, by the fallback solver; None
@@ -308,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
                 stages[k].append(log.time_per_tick_us[k])
             bare_walls.append(bare_mujoco(BARE_FACTOR * ticks, dt) / BARE_FACTOR)
         replayed = replayed_mujoco(scenario, args.repetitions)
+        compiled = compiled_time(scenario, record, folder)
+        uncompiled = uncompiled_modules()
         cold = [startup(args.scenario, record, folder, phases=False) for _ in range(3)]
         broken = [startup(args.scenario, record, folder, phases=True) for _ in range(3)]
         whole = [whole_run(args.scenario, record, folder) for _ in range(3)]
@@ -339,6 +442,14 @@ def main(argv: list[str] | None = None) -> int:
             f"for scale, mj_step replayed from the walk's own states: {1e6 * replayed:.1f} us "
             "a step (noisier than the bare figure: a difference of two timings)"
         )
+    if compiled is not None:
+        inside, tick_us, calls = compiled
+        print(
+            f"inside compiled code (numba kernels, Pinocchio, MuJoCo; {calls:.0f} calls a "
+            f"tick, one more run, each call timed): {inside:.1f} us a tick, "
+            f"{inside / bare_tick:.1f}x bare mj_step; the Python around them "
+            f"{tick_us - inside:.1f} us of that run's {tick_us:.1f} us"
+        )
     print(
         f"outside the tick loop, in this process (set-up, weight shift, final flush; "
         f"imports and kernels already loaded): {statistics.median(outside):.2f} s"
@@ -362,6 +473,17 @@ def main(argv: list[str] | None = None) -> int:
         f"  a whole `biped-dcm run` process: {w:.2f} s, of which {out_w:.2f} s outside its tick "
         "loop (the interpreter's start and exit included)"
     )
+    if uncompiled:
+        print(
+            f"  ({uncompiled} of the package's modules without bytecode: each fresh process "
+            "compiled them from source"
+            + (
+                ", this interpreter writing none (PYTHONDONTWRITEBYTECODE)"
+                if sys.flags.dont_write_bytecode
+                else ""
+            )
+            + "; `python -m compileall biped_dcm` writes it, as a first import does elsewhere)"
+        )
     print()
     med = {k: statistics.median(v) for k, v in stages.items()}
     total = sum(med.values())
