@@ -333,7 +333,11 @@ class MujocoBackend:
         self.sensors.read_loads(self.data)
         if judged:
             loads = self.sensors.contacts
-            late = support.step.swing if late_in_swing(support.step, self.t) else None
+            step = support.step
+            if step is not None and step.support not in support.stance:
+                late = step.support  # landing late: its load is its landing
+            else:
+                late = step.swing if late_in_swing(step, self.t) else None
             self.judge.update(self.data, support.stance, loads.foot_fz, u.tau, late)
             self.clearance.update(self.data)
             self.metrics.cop(support.stance, loads.cop, u.cop, zmp)

@@ -3,7 +3,9 @@ before t = 0.
 
 :class:`SupportPhase` is updated once a tick, in an explicit step
 (:meth:`SupportPhase.update`, from the estimate): the step running, the feet the joint
-level treats as stance (a swing foot that lands early becomes a stance foot: latched),
+level treats as stance (a swing foot that lands early becomes a stance foot: latched;
+one still in the air when its step ends stays out of stance until it is down,
+:meth:`SupportPhase.landing_late`),
 where each foot landed (its pose becomes the stance reference) and the support polygon
 of those feet. Reading it (:attr:`SupportPhase.current`, :meth:`SupportPhase.polygon`)
 changes nothing.
@@ -88,6 +90,7 @@ class SupportPhase:
         self.touchdowns: list[tuple] = []
         self._in_contact = {s: True for s in SIDES}
         self._touched_step = -1
+        self._down_step = -1  # the step whose support foot is known to be down
         self._polygon: SupportPolygon | None = None
         self._polygon_key = None
 
@@ -129,6 +132,8 @@ class SupportPhase:
         if step is None:
             return None, BOTH_FEET
         if t < step.t_liftoff:
+            if self.landing_late(step, foot_fz, estimator):
+                return step, (step.swing,)
             return step, (step.support, step.swing)
         if self._touched_step == step.index:
             return step, (step.support, step.swing)
@@ -143,14 +148,42 @@ class SupportPhase:
             return step, (step.support, step.swing)
         return step, (step.support,)
 
+    def landing_late(self, step: StepContacts, foot_fz: np.ndarray, estimator: Estimator) -> bool:
+        """In ``step``'s double support: whether its support foot, the last step's swing
+        foot, is still in the air (a late landing). It is down once it has landed early
+        (late in the last swing), carries more than :data:`TOUCHDOWN_FORCE`, or its sole's
+        lowest corner is estimated within :data:`EARLY_TOUCHDOWN_HEIGHT` of the other
+        sole's landed height; latched for the step. Until then the other foot stands
+        alone and the late foot goes on down (:class:`~biped_dcm.backends.mujoco_targets.
+        Targets`), so that the joint level does not hold a sole in the air as a stance
+        sole. Only within the double support: from the step's lift-off on its support
+        foot is taken as down, as the plan has it."""
+        if self._down_step == step.index:
+            return False
+        side = step.support
+        if (
+            step.index == 0
+            or self._touched_step == step.index - 1
+            or foot_fz[SIDES.index(side)] > TOUCHDOWN_FORCE
+            or self._low(side, step.swing, estimator)
+        ):
+            self._down_step = step.index
+            return False
+        return True
+
     def _sole_low(self, step: StepContacts, estimator: Estimator) -> bool:
         """The swing sole's lowest corner is estimated within EARLY_TOUCHDOWN_HEIGHT of
         the support sole's landed height."""
-        pose = estimator.sole_pose(step.swing)
+        return self._low(step.swing, step.support, estimator)
+
+    def _low(self, side: str, standing: str, estimator: Estimator) -> bool:
+        """The ``side`` sole's lowest corner is estimated within EARLY_TOUCHDOWN_HEIGHT of
+        the ``standing`` sole's landed height."""
+        pose = estimator.sole_pose(side)
         hx, hy = 0.5 * self.sole_size[0], 0.5 * self.sole_size[1]
         r = pose.rotation
         low = float(pose.translation[2]) - abs(r[2, 0]) * hx - abs(r[2, 1]) * hy
-        return low - float(self.landed[step.support].translation[2]) <= EARLY_TOUCHDOWN_HEIGHT
+        return low - float(self.landed[standing].translation[2]) <= EARLY_TOUCHDOWN_HEIGHT
 
     def polygon(self) -> SupportPolygon:
         """The support polygon of the current stance feet, where they landed."""

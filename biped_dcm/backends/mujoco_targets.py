@@ -89,7 +89,13 @@ class Targets:
         landed = self.phase.landed_arrays
         step, stance = support.step, support.stance
         swing = None
-        if step is not None and step.swing not in stance:
+        if step is not None and step.support not in stance:
+            # A late landing (SupportPhase.landing_late): the last step's swing goes on
+            # to its end, where it meets the floor, the other foot standing.
+            limb1 = step.swing
+            swing = self._late_task(step, t)
+            swing_pose = (_IDENTITY3, swing.position)
+        elif step is not None and step.swing not in stance:
             limb1 = step.support
             swing = self._swing_task(step, t)
             swing_pose = (_IDENTITY3, swing.position)  # level, on the spline
@@ -113,6 +119,19 @@ class Targets:
         same = np.array_equal(end, self._swing.end) and step.t_touchdown == self._swing.t_end
         if not same and step.t_liftoff <= t < step.t_touchdown:
             self._swing = RetargetedSwing(self._swing, t, end, step.t_touchdown)
+
+    def _late_task(self, step: StepContacts, t: float) -> SwingTask:
+        """The swing task of ``step``'s support foot while it lands late: the last step's
+        swing, past its end (its end pose, at rest)."""
+        swing = self._swing
+        if swing is None or self._swing_step != step.index - 1:  # no swing of its own
+            pose = self.phase.landed[step.support]
+            return SwingTask(step.support, pose.translation.copy(), np.zeros(3), np.zeros(3))
+        sample = swing.sample(t)
+        settled = isinstance(swing, RetargetedSwing) and t >= swing.horizontal_end
+        return SwingTask(
+            step.support, sample.position, sample.velocity, sample.acceleration, settled
+        )
 
     def _swing_task(self, step: StepContacts, t: float) -> SwingTask:
         if self._swing_step != step.index:
