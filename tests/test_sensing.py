@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from biped_dcm.backends.mujoco_replay import record_run
 from biped_dcm.errors import ScenarioError
 from biped_dcm.robot.model import JOINT_NAMES, SIDES, load_mujoco
 from biped_dcm.scenario import parse_scenario
@@ -33,7 +34,6 @@ from biped_dcm.sensing.estimator import (
     fusion_weight,
 )
 from biped_dcm.sensing.offline import replay
-from biped_dcm.sensing.replay import record_run
 from biped_dcm.sensing.sensors import SensorLayout, SensorModel
 from biped_dcm.sensing.settings import SENSOR_FIGURES, SensingSpec
 
@@ -345,9 +345,9 @@ def test_the_loop_updates_the_estimator_once_a_tick_from_the_weight_shift_on():
     every tick (the weight shift's included) is, bit for bit, the estimator replayed
     offline on the sensor readings of those ticks, one update each: the weight shift
     does not update it an extra time at its start."""
+    from biped_dcm.backends.mujoco_replay import RecordingBackend
     from biped_dcm.loop import build_plan, n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder
-    from biped_dcm.sensing.replay import RecordingBackend
 
     class Spy(RecordingBackend):
         def __init__(self, *args) -> None:
