@@ -291,9 +291,10 @@ PINOCCHIO_CALLS = (
 def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float, float] | None:
     """``(compiled, tick, calls)``: of one more run of the robot's walk, the wall time a
     tick spends inside calls to compiled code [us] (numba kernels, Pinocchio, MuJoCo's C
-    functions, each call's dispatch and argument conversion included), the whole tick
-    [us] and the compiled calls a tick. What is left, ``tick - compiled``, is the Python
-    around them: the part of a tick that a faster Python tick could remove. Each call is
+    functions, each call's dispatch and argument conversion included), that run's whole
+    tick [us] (slower than the loop's: the wrappers) and the compiled calls a tick. The
+    loop's tick less the compiled time is the Python around them: what a tick out of
+    Python could remove, the compiled time what it could not. Each call is
     timed by a wrapper (two clock reads), whose own cost, measured on a call of nothing,
     is subtracted; the wrappers go in after the backend's set-up (every kernel is loaded
     by then) and come out after the run. None on the point mass."""
@@ -443,12 +444,12 @@ def main(argv: list[str] | None = None) -> int:
             "a step (noisier than the bare figure: a difference of two timings)"
         )
     if compiled is not None:
-        inside, tick_us, calls = compiled
+        inside, _, calls = compiled
         print(
             f"inside compiled code (numba kernels, Pinocchio, MuJoCo; {calls:.0f} calls a "
-            f"tick, one more run, each call timed): {inside:.1f} us a tick, "
-            f"{inside / bare_tick:.1f}x bare mj_step; the Python around them "
-            f"{tick_us - inside:.1f} us of that run's {tick_us:.1f} us"
+            f"tick, timed call by call in one more run): {inside:.1f} us a tick, "
+            f"{inside / bare_tick:.1f}x bare mj_step; the rest of the loop's tick, "
+            f"{loop_tick - inside:.1f} us, is the Python around them"
         )
     print(
         f"outside the tick loop, in this process (set-up, weight shift, final flush; "
