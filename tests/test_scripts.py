@@ -44,6 +44,7 @@ SMOKE = {
     "bench_ik.py": (["--repetitions", "1"], "iterations / tick"),
     "ik_fig14.py": (["--rrd", "{tmp}/fig14.rrd"], "wrote"),
     "results_table.py": (["{tmp}/results"], "| tiny_robot | tracking |"),
+    "trace_run.py": (["{tiny}", "--push", "0.3", "0.1", "90", "1", "--to", "0.5"], "est z"),
     "sensing_limits.py": (
         [
             "{tiny}",
