@@ -154,10 +154,11 @@ class SupportPhase:
         (late in the last swing), carries more than :data:`TOUCHDOWN_FORCE`, or its sole's
         lowest corner is estimated within :data:`EARLY_TOUCHDOWN_HEIGHT` of the other
         sole's landed height; latched for the step. Until then the other foot stands
-        alone and the late foot goes on down (:class:`~biped_dcm.backends.mujoco_targets.
-        Targets`), so that the joint level does not hold a sole in the air as a stance
-        sole. Only within the double support: from the step's lift-off on its support
-        foot is taken as down, as the plan has it."""
+        alone and the late foot goes on down
+        (:class:`~biped_dcm.backends.mujoco_targets.Targets`), so that the joint level
+        does not hold a sole in the air as a stance sole. Only within the double support:
+        from the step's lift-off on its support foot is taken as down, as the plan has
+        it."""
         if self._down_step == step.index:
             return False
         side = step.support
