@@ -288,13 +288,12 @@ PINOCCHIO_CALLS = (
 )  # fmt: skip
 
 
-def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float, float] | None:
-    """``(compiled, tick, calls)``: of one more run of the robot's walk, the wall time a
-    tick spends inside calls to compiled code [us] (numba kernels, Pinocchio, MuJoCo's C
-    functions, each call's dispatch and argument conversion included), that run's whole
-    tick [us] (slower than the loop's: the wrappers) and the compiled calls a tick. The
-    loop's tick less the compiled time is the Python around them: what a tick out of
-    Python could remove, the compiled time what it could not. Each call is
+def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float] | None:
+    """``(compiled, calls)``: of one more run of the robot's walk, the wall time a tick
+    spends inside calls to compiled code [us] (numba kernels, Pinocchio, MuJoCo's C
+    functions, each call's dispatch and argument conversion included) and the compiled
+    calls a tick. The loop's tick less the compiled time is the Python around them: what
+    a tick out of Python could remove, the compiled time what it could not. Each call is
     timed by a wrapper (two clock reads), whose own cost, measured on a call of nothing,
     is subtracted; the wrappers go in after the backend's set-up (every kernel is loaded
     by then) and come out after the run. None on the point mass."""
@@ -331,7 +330,6 @@ def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float, fl
     for _ in range(20000):
         bare()
     overhead = ((t1 - t0) - (clock() - t1)) / 20000
-    spent[:] = [0.0, 0]
 
     recorder = _recorder(scenario, record, Path(folder) / "compiled.rrd")
     backend = make_backend(scenario, build_plan(scenario))
@@ -357,7 +355,7 @@ def compiled_time(scenario, record: bool, folder: str) -> tuple[float, float, fl
             setattr(owner, name, f)
     ticks = max(log.ticks, 1)
     compiled = (spent[0] - spent[1] * overhead) / ticks
-    return 1e6 * compiled, 1e6 * log.wall_time / ticks, spent[1] / ticks
+    return 1e6 * compiled, spent[1] / ticks
 
 
 def qp_counts(backend) -> dict | None:
@@ -444,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
             "a step (noisier than the bare figure: a difference of two timings)"
         )
     if compiled is not None:
-        inside, _, calls = compiled
+        inside, calls = compiled
         print(
             f"inside compiled code (numba kernels, Pinocchio, MuJoCo; {calls:.0f} calls a "
             f"tick, timed call by call in one more run): {inside:.1f} us a tick, "

@@ -25,7 +25,6 @@ the plan in force [mm], of its start. Every figure comes from the simulation.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 
@@ -60,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     from biped_dcm.loop import build_plan, make_backend, n_ticks_for, run_scenario
     from biped_dcm.recording import NullRecorder
     from biped_dcm.scenario import load_scenario
-    from biped_dcm.scenario_spec import PushSpec
+    from biped_dcm.sweep.cases import Case, pushed
 
     try:
         scenario = load_scenario(args.scenario, args.set)
@@ -84,10 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return 2
-        f = impulse / duration
-        a = math.radians(direction)
-        push = PushSpec(start, duration, (f * math.cos(a), f * math.sin(a)))
-        scenario = dataclasses.replace(scenario, pushes=(push,))
+        case = Case(direction_deg=direction, phase=0.0, push_start=start, duration=duration)
+        scenario = pushed(scenario, case, impulse)  # as push_margin.py's and the sweeps'
 
     events: list[tuple[float, str]] = []
 
@@ -96,12 +93,10 @@ def main(argv: list[str] | None = None) -> int:
             events.append((float(t), f"{level}: {text}"))
 
     rows: list[tuple[float, str]] = []
-    tick = [0]
 
     def watch(log, backend) -> None:
-        t = (log.ticks - 1) * scenario.sim.dt  # the tick just run
-        k = tick[0]
-        tick[0] += 1
+        k = log.ticks - 1  # the tick just run
+        t = k * scenario.sim.dt
         if not (args.t0 <= t <= args.t1) or k % args.every:
             return None
         fz = backend.sensors.contacts.foot_fz

@@ -333,11 +333,9 @@ class MujocoBackend:
         self.sensors.read_loads(self.data)
         if judged:
             loads = self.sensors.contacts
-            step = support.step
-            if step is not None and step.support not in support.stance:
-                late = step.support  # landing late: its load is its landing
-            else:
-                late = step.swing if late_in_swing(step, self.t) else None
+            late = support.landing_late  # its load is its landing
+            if late is None and late_in_swing(support.step, self.t):
+                late = support.step.swing
             self.judge.update(self.data, support.stance, loads.foot_fz, u.tau, late)
             self.clearance.update(self.data)
             self.metrics.cop(support.stance, loads.cop, u.cop, zmp)

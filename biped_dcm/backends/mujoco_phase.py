@@ -61,6 +61,13 @@ class Support:
     stance: tuple[str, ...]
     changed: bool = False
 
+    @property
+    def landing_late(self) -> str | None:
+        """The foot landing late (:meth:`SupportPhase.landing_late`): the step's support
+        foot while it is out of stance in the step's double support, else ``None``."""
+        step = self.step
+        return step.support if step is not None and step.support not in self.stance else None
+
 
 #: The support of the weight shift: both feet, no step.
 DOUBLE_SUPPORT = Support(None, BOTH_FEET)
@@ -142,7 +149,7 @@ class SupportPhase:
         if (
             late_in_swing(step, t)
             and foot_fz[SIDES.index(step.swing)] > TOUCHDOWN_FORCE
-            and self._sole_low(step, estimator)
+            and self._low(step.swing, step.support, estimator)
         ):
             self._touched_step = step.index
             return step, (step.support, step.swing)
@@ -171,11 +178,6 @@ class SupportPhase:
             self._down_step = step.index
             return False
         return True
-
-    def _sole_low(self, step: StepContacts, estimator: Estimator) -> bool:
-        """The swing sole's lowest corner is estimated within EARLY_TOUCHDOWN_HEIGHT of
-        the support sole's landed height."""
-        return self._low(step.swing, step.support, estimator)
 
     def _low(self, side: str, standing: str, estimator: Estimator) -> bool:
         """The ``side`` sole's lowest corner is estimated within EARLY_TOUCHDOWN_HEIGHT of

@@ -89,7 +89,7 @@ class Targets:
         landed = self.phase.landed_arrays
         step, stance = support.step, support.stance
         swing = None
-        if step is not None and step.support not in stance:
+        if support.landing_late is not None:
             # A late landing (SupportPhase.landing_late): the last step's swing goes on
             # to its end, where it meets the floor, the other foot standing.
             limb1 = step.swing
